@@ -1,0 +1,68 @@
+"""sopta: agents that learn their own perceptual and temporal abstractions in continuous worlds.
+
+This module is the public API. Plugins import from here (and from :mod:`sopta.testing` in
+tests) and never from the private ``sopta._*`` modules.
+"""
+
+from ._bench import measure_rate, ratio_record
+from ._errors import ConfigError, PluginError, SoptaError
+from ._hookspecs import hookimpl, hookspec
+from ._interfaces import (
+    BuildContext,
+    ControlLaw,
+    ExplorationReport,
+    Explorer,
+    FeatureLearner,
+    FloatArray,
+    IntArray,
+    Learner,
+    Option,
+    Runner,
+    Sensor,
+    State,
+    Step,
+    World,
+)
+from ._options import ControlLawOption, OptionContext, PrimitiveOption
+from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec
+from ._registry import ENTRY_POINT_GROUP, Registry, get_registry
+from ._state_io import atomic_write_bytes, load_state, save_state
+from ._version import __version__
+
+__all__ = [
+    "ENTRY_POINT_GROUP",
+    "BenchRecord",
+    "BenchmarkSpec",
+    "BuildContext",
+    "ComponentConfig",
+    "ComponentSpec",
+    "ConfigError",
+    "ControlLaw",
+    "ControlLawOption",
+    "ExplorationReport",
+    "Explorer",
+    "FeatureLearner",
+    "FloatArray",
+    "IntArray",
+    "Learner",
+    "Option",
+    "OptionContext",
+    "PluginError",
+    "PrimitiveOption",
+    "Registry",
+    "Runner",
+    "Sensor",
+    "SoptaError",
+    "State",
+    "Step",
+    "World",
+    "__version__",
+    "atomic_write_bytes",
+    "get_registry",
+    "hookimpl",
+    "hookspec",
+    "load_state",
+    "measure_rate",
+    "ratio_record",
+    "save_state",
+]

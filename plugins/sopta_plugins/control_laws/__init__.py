@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: control_laws (under construction)."""

@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: feature_bench (under construction)."""

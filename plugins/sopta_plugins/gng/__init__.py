@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: gng (under construction)."""

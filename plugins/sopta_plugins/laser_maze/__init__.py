@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: laser_maze (under construction)."""

@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: local_runner (under construction)."""

@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: qnet (under construction)."""

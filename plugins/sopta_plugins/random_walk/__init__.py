@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: random_walk (under construction)."""

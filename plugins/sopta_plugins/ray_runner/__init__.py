@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: ray_runner (under construction)."""

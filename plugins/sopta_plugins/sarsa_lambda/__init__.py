@@ -1,0 +1,1 @@
+"""Built-in sopta plugin: sarsa_lambda (under construction)."""
