@@ -32,12 +32,16 @@ class ComponentSpec:
         config_model: the pydantic model of the component's config section; its ``type`` field
             must be ``Literal[name]``.
         description: one line shown by ``sopta plugins``.
+        load: optional ``load(path) -> component`` that restores a component of this type
+            saved with its ``save`` method (feature learners provide it, so that
+            ``sopta plot features FILE`` can open any saved feature set).
     """
 
     name: str
     factory: Callable[..., Any]
     config_model: type[ComponentConfig]
     description: str
+    load: Callable[[Any], Any] | None = None
 
 
 @dataclass(frozen=True, slots=True)
