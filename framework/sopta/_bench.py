@@ -42,7 +42,11 @@ def measure_rate(
 
 
 def ratio_record(
-    name: str, value: float, unit: str, baseline: str | None = None, baseline_value: float | None = None
+    name: str,
+    value: float,
+    unit: str,
+    baseline: str | None = None,
+    baseline_value: float | None = None,
 ) -> BenchRecord:
     """A BenchRecord with ``ratio = value / baseline_value`` filled in when a baseline exists."""
     ratio = None

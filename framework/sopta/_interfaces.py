@@ -333,9 +333,7 @@ class Learner(ABC):
         (non-terminal); learn, and return the next option."""
 
     @abstractmethod
-    def end_episode(
-        self, reward: float, duration: int, state: State, *, terminated: bool
-    ) -> None:
+    def end_episode(self, reward: float, duration: int, state: State, *, terminated: bool) -> None:
         """The episode ended after the last option. ``terminated`` is True at a goal (no
         bootstrap) and False when the episode was truncated by the step cap."""
 
@@ -372,4 +370,3 @@ class Runner(ABC):
 
     def close(self) -> None:  # noqa: B027 - optional hook
         """Release workers."""
-

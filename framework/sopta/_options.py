@@ -168,4 +168,3 @@ def option_names(action_names: Sequence[str], law_names: Sequence[str]) -> list[
             parts.append(f"{tag}-{action}" if i == 0 else tag)
         names.append("-then-".join(parts))
     return names
-

@@ -75,7 +75,9 @@ class Registry:
 
     # -- loading ---------------------------------------------------------------------------
     @classmethod
-    def load(cls, plugins: Sequence[str] | None = None, *, autoload: bool | None = None) -> Registry:
+    def load(
+        cls, plugins: Sequence[str] | None = None, *, autoload: bool | None = None
+    ) -> Registry:
         """Load plugins from entry points.
 
         Args:
@@ -94,11 +96,11 @@ class Registry:
                 else:
                     try:
                         module = importlib.import_module(name)
-                    except Exception as exc:  # noqa: BLE001 - reported, not hidden
+                    except Exception as exc:
                         known = ", ".join(sorted(entry_points)) or "none"
                         raise PluginError(
-                            f"plugin {name!r} is neither an installed sopta plugin (known: {known}) "
-                            f"nor an importable module: {type(exc).__name__}: {exc}"
+                            f"plugin {name!r} is neither an installed sopta plugin "
+                            f"(known: {known}) nor an importable module: {type(exc).__name__}: {exc}"
                         ) from None
                     registry.register(module, name=name)
             return registry
@@ -127,7 +129,7 @@ class Registry:
         )
         try:
             module = ep.load()
-        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break the rest
+        except Exception as exc:
             message = f"{provider} failed to import: {type(exc).__name__}: {exc}"
             if strict:
                 raise PluginError(message) from None
@@ -169,7 +171,7 @@ class Registry:
             provider = self._providers[impl.plugin_name]
             try:
                 records = impl.function()
-            except Exception as exc:  # noqa: BLE001
+            except Exception as exc:
                 raise PluginError(
                     f"{provider}: hook {hook_name} raised {type(exc).__name__}: {exc}"
                 ) from None
@@ -232,11 +234,13 @@ class Registry:
             table: dict[str, RegisteredBenchmark] = {}
             for provider, spec in self._collect("sopta_benchmarks"):
                 if not isinstance(spec, BenchmarkSpec):
-                    raise PluginError(f"{provider}: sopta_benchmarks must return BenchmarkSpec records")
+                    raise PluginError(
+                        f"{provider}: sopta_benchmarks must return BenchmarkSpec records"
+                    )
                 if spec.name in table:
                     raise PluginError(
-                        f"benchmark {spec.name!r} is provided twice: by {table[spec.name].provider} "
-                        f"and by {provider}"
+                        f"benchmark {spec.name!r} is provided twice: by "
+                        f"{table[spec.name].provider} and by {provider}"
                     )
                 table[spec.name] = RegisteredBenchmark(spec, provider)
             self._benchmarks = table
@@ -273,7 +277,9 @@ class Registry:
 
 def _validate_spec(kind: str, spec: object, provider: Provider) -> None:
     if not isinstance(spec, ComponentSpec):
-        raise PluginError(f"{provider}: {kind} hooks must return ComponentSpec records, got {spec!r}")
+        raise PluginError(
+            f"{provider}: {kind} hooks must return ComponentSpec records, got {spec!r}"
+        )
     if not _NAME_RE.match(spec.name):
         raise PluginError(f"{provider}: {kind} name {spec.name!r} must match [a-z][a-z0-9_]*")
     if not callable(spec.factory):

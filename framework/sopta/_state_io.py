@@ -64,7 +64,9 @@ def save_state(
     if _META_KEY in arrays:
         raise SoptaError(f"array name {_META_KEY!r} is reserved")
     buffer = io.BytesIO()
-    np.savez(buffer, **{_META_KEY: encoded}, **{k: np.asarray(v) for k, v in arrays.items()})
+    payload: dict[str, Any] = {_META_KEY: encoded}
+    payload.update({key: np.asarray(value) for key, value in arrays.items()})
+    np.savez(buffer, **payload)
     atomic_write_bytes(path, buffer.getvalue())
 
 

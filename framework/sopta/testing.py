@@ -166,7 +166,9 @@ class FakeFeatureLearner(FeatureLearner):
         return int(np.einsum("ij,ij->i", diff, diff).argmin())
 
     def save(self, path: str | Path) -> None:
-        save_state(path, kind="feature_learner", name="fake", arrays={"prototypes": self._prototypes})
+        save_state(
+            path, kind="feature_learner", name="fake", arrays={"prototypes": self._prototypes}
+        )
 
     @classmethod
     def load(cls, path: str | Path) -> FakeFeatureLearner:

@@ -1,0 +1,333 @@
+"""The SARSA(lambda) hot path: one decision = epsilon-greedy choice + TD update + trace decay.
+
+Two interchangeable backends give bit-identical results:
+
+* ``SparseTraces`` (numba): the eligibility traces are kept as a list of active entries (flat
+  table index and value) plus a slot map ``slot[s * n_actions + a]`` (-1 when inactive), so each
+  update costs O(number of active traces), independent of the table size;
+* ``DenseTraces`` (numpy reference): a dense trace table the size of Q, updated with whole-table
+  array operations.
+
+Both apply, per decision (Sutton & Barto 1998, Fig. 7.11, with the SMDP discount of Sutton,
+Precup & Singh 1999)::
+
+    e(s, a) <- 1                   (replacing)   or   e(s, a) + 1   (accumulating)
+    Q       <- Q + (alpha * delta) * e
+    e       <- (gamma^k * lambda) * e
+    e       <- 0 where e < cutoff  (so traces never decay into subnormal floats)
+
+in this order and with these floating-point operations, so the results agree exactly.
+
+Action choice (both backends): two uniforms ``u_explore, u_pick`` are consumed per decision.
+If ``u_explore < epsilon`` the action is ``floor(u_pick * n_actions)``; otherwise it is the
+``floor(u_pick * n_ties)``-th of the actions whose value equals the row's maximum (ties broken
+at random, which matters at the start when every value is equal).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from sopta import FloatArray, IntArray
+
+__all__ = ["DenseTraces", "SparseTraces", "select_numpy"]
+
+
+@njit(cache=True)
+def _select(q_flat: FloatArray, row: int, n_actions: int, epsilon: float, u: FloatArray, upos: int) -> int:
+    """Epsilon-greedy choice in state ``row`` with random tie-breaking (see module docstring)."""
+    u_explore = u[upos]
+    u_pick = u[upos + 1]
+    base = row * n_actions
+    if u_explore < epsilon:
+        choice = int(u_pick * n_actions)
+        return choice if choice < n_actions else n_actions - 1
+    best = q_flat[base]
+    ties = 1
+    for i in range(1, n_actions):
+        value = q_flat[base + i]
+        if value > best:
+            best = value
+            ties = 1
+        elif value == best:
+            ties += 1
+    pick = int(u_pick * ties)
+    if pick >= ties:
+        pick = ties - 1
+    for i in range(n_actions):
+        if q_flat[base + i] == best:
+            if pick == 0:
+                return i
+            pick -= 1
+    return n_actions - 1  # unreachable for finite values
+
+
+@njit(cache=True)
+def _update(
+    q_flat: FloatArray,
+    trace_index: IntArray,
+    trace_value: FloatArray,
+    slot: IntArray,
+    n_active: int,
+    sa: int,
+    delta: float,
+    alpha: float,
+    decay: float,
+    cutoff: float,
+    accumulate: bool,
+) -> int:
+    """Mark (s, a), apply ``Q += (alpha*delta) e`` over active traces, decay and cut them.
+
+    Returns the new number of active traces; the active list is compacted in place.
+    """
+    position = slot[sa]
+    if position < 0:
+        position = n_active
+        trace_index[position] = sa
+        trace_value[position] = 1.0
+        slot[sa] = position
+        n_active += 1
+    elif accumulate:
+        trace_value[position] += 1.0
+    else:
+        trace_value[position] = 1.0
+    step = alpha * delta
+    kept = 0
+    for i in range(n_active):
+        index = trace_index[i]
+        value = trace_value[i]
+        q_flat[index] += step * value
+        value = value * decay
+        if value < cutoff or value == 0.0:
+            slot[index] = -1
+        else:
+            trace_index[kept] = index
+            trace_value[kept] = value
+            slot[index] = kept
+            kept += 1
+    return kept
+
+
+@njit(cache=True)
+def _decide(
+    q_flat: FloatArray,
+    n_actions: int,
+    trace_index: IntArray,
+    trace_value: FloatArray,
+    slot: IntArray,
+    n_active: int,
+    state: int,
+    action: int,
+    reward: float,
+    discount: float,
+    next_state: int,
+    alpha: float,
+    decay: float,
+    cutoff: float,
+    accumulate: bool,
+    epsilon: float,
+    u: FloatArray,
+    upos: int,
+) -> tuple[int, int]:
+    """One non-terminal SMDP decision: choose a' in s', then update with
+    ``delta = R + gamma^k Q(s', a') - Q(s, a)``. Returns (a', n_active)."""
+    next_action = _select(q_flat, next_state, n_actions, epsilon, u, upos)
+    delta = reward + discount * q_flat[next_state * n_actions + next_action] - q_flat[
+        state * n_actions + action
+    ]
+    n_active = _update(
+        q_flat,
+        trace_index,
+        trace_value,
+        slot,
+        n_active,
+        state * n_actions + action,
+        delta,
+        alpha,
+        decay,
+        cutoff,
+        accumulate,
+    )
+    return next_action, n_active
+
+
+@njit(cache=True)
+def _clear(trace_index: IntArray, slot: IntArray, n_active: int) -> None:
+    for i in range(n_active):
+        slot[trace_index[i]] = -1
+
+
+def select_numpy(q: FloatArray, state: int, epsilon: float, u: FloatArray, upos: int) -> int:
+    """Numpy reference of the epsilon-greedy choice (same uniforms, same result)."""
+    n_actions = q.shape[1]
+    u_explore = float(u[upos])
+    u_pick = float(u[upos + 1])
+    if u_explore < epsilon:
+        return min(int(u_pick * n_actions), n_actions - 1)
+    row = q[state]
+    ties = np.flatnonzero(row == row.max())
+    return int(ties[min(int(u_pick * len(ties)), len(ties) - 1)])
+
+
+class SparseTraces:
+    """Numba backend: active-trace list over a flat view of Q."""
+
+    def __init__(self, q: FloatArray) -> None:
+        self.q = q
+        self.q_flat = q.reshape(-1)  # a view: updates land in q
+        self.n_actions = q.shape[1]
+        size = self.q_flat.size
+        self.trace_index = np.zeros(size, dtype=np.int64)
+        self.trace_value = np.zeros(size, dtype=np.float64)
+        self.slot = np.full(size, -1, dtype=np.int64)
+        self.n_active = 0
+
+    def clear(self) -> None:
+        _clear(self.trace_index, self.slot, self.n_active)
+        self.n_active = 0
+
+    def select(self, state: int, epsilon: float, u: FloatArray, upos: int) -> int:
+        return int(_select(self.q_flat, state, self.n_actions, epsilon, u, upos))
+
+    def decide(
+        self,
+        state: int,
+        action: int,
+        reward: float,
+        discount: float,
+        next_state: int,
+        alpha: float,
+        decay: float,
+        cutoff: float,
+        accumulate: bool,
+        epsilon: float,
+        u: FloatArray,
+        upos: int,
+    ) -> int:
+        next_action, self.n_active = _decide(
+            self.q_flat,
+            self.n_actions,
+            self.trace_index,
+            self.trace_value,
+            self.slot,
+            self.n_active,
+            state,
+            action,
+            reward,
+            discount,
+            next_state,
+            alpha,
+            decay,
+            cutoff,
+            accumulate,
+            epsilon,
+            u,
+            upos,
+        )
+        return int(next_action)
+
+    def final(
+        self,
+        state: int,
+        action: int,
+        delta: float,
+        alpha: float,
+        decay: float,
+        cutoff: float,
+        accumulate: bool,
+    ) -> None:
+        self.n_active = _update(
+            self.q_flat,
+            self.trace_index,
+            self.trace_value,
+            self.slot,
+            self.n_active,
+            state * self.n_actions + action,
+            delta,
+            alpha,
+            decay,
+            cutoff,
+            accumulate,
+        )
+
+    def dense(self) -> FloatArray:
+        """The traces as a table shaped like Q (for saving and tests)."""
+        table = np.zeros(self.q_flat.size)
+        active = self.trace_index[: self.n_active]
+        table[active] = self.trace_value[: self.n_active]
+        return table.reshape(self.q.shape)
+
+    def set_dense(self, table: FloatArray) -> None:
+        self.clear()
+        flat = table.reshape(-1)
+        active = np.flatnonzero(flat)
+        n = len(active)
+        self.trace_index[:n] = active
+        self.trace_value[:n] = flat[active]
+        self.slot[active] = np.arange(n)
+        self.n_active = n
+
+
+class DenseTraces:
+    """Numpy reference backend: a dense trace table, whole-table array operations."""
+
+    def __init__(self, q: FloatArray) -> None:
+        self.q = q
+        self.e = np.zeros_like(q)
+
+    @property
+    def n_active(self) -> int:
+        return int(np.count_nonzero(self.e))
+
+    def clear(self) -> None:
+        self.e[...] = 0.0
+
+    def select(self, state: int, epsilon: float, u: FloatArray, upos: int) -> int:
+        return select_numpy(self.q, state, epsilon, u, upos)
+
+    def decide(
+        self,
+        state: int,
+        action: int,
+        reward: float,
+        discount: float,
+        next_state: int,
+        alpha: float,
+        decay: float,
+        cutoff: float,
+        accumulate: bool,
+        epsilon: float,
+        u: FloatArray,
+        upos: int,
+    ) -> int:
+        next_action = select_numpy(self.q, next_state, epsilon, u, upos)
+        delta = reward + discount * float(self.q[next_state, next_action]) - float(
+            self.q[state, action]
+        )
+        self.final(state, action, delta, alpha, decay, cutoff, accumulate)
+        return next_action
+
+    def final(
+        self,
+        state: int,
+        action: int,
+        delta: float,
+        alpha: float,
+        decay: float,
+        cutoff: float,
+        accumulate: bool,
+    ) -> None:
+        if accumulate:
+            self.e[state, action] += 1.0
+        else:
+            self.e[state, action] = 1.0
+        self.q += (alpha * delta) * self.e
+        self.e *= decay
+        self.e[self.e < cutoff] = 0.0
+
+    def dense(self) -> FloatArray:
+        return self.e.copy()
+
+    def set_dense(self, table: FloatArray) -> None:
+        self.e[...] = table
