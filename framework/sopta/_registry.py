@@ -100,7 +100,8 @@ class Registry:
                         known = ", ".join(sorted(entry_points)) or "none"
                         raise PluginError(
                             f"plugin {name!r} is neither an installed sopta plugin "
-                            f"(known: {known}) nor an importable module: {type(exc).__name__}: {exc}"
+                            f"(known: {known}) nor an importable module: "
+                            f"{type(exc).__name__}: {exc}"
                         ) from None
                     registry.register(module, name=name)
             return registry

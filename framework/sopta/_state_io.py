@@ -99,4 +99,5 @@ def load_state(
         raise SoptaError(f"{path}: holds a {header.get('name')!r} {kind}, expected {name!r}")
     meta = header.get("meta", {})
     meta["sopta_version"] = header.get("sopta_version")
+    meta["sopta_component"] = header.get("name")
     return arrays, meta

@@ -1,1 +1,286 @@
-"""Built-in sopta plugin: local_runner (under construction)."""
+"""Built-in sopta plugin: the ``local`` runner, jobs on this machine's cores.
+
+``workers: 1`` runs every job in this process, in order (no pool: breakpoints, profilers and
+tracebacks work as usual). Otherwise jobs run in a :class:`concurrent.futures.ProcessPoolExecutor`
+whose workers are started with ``spawn`` (or ``forkserver``), never ``fork``: forking a process
+that already runs numba or torch threads can deadlock. Each worker is limited to
+``threads_per_worker`` BLAS/OpenMP/numba/torch threads so that N workers do not oversubscribe N
+cores. Results are handed to ``on_result`` in the calling process as each job finishes; the
+first failing job stops the map: pending jobs are cancelled, running ones are terminated, and a
+:class:`sopta.SoptaError` carries the job's index and traceback. Ctrl-C does the same and
+re-raises KeyboardInterrupt.
+
+A job's result depends only on its item (the runner passes nothing else), so serial, pool and
+Ray runs of the same items give identical results.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import multiprocessing
+import os
+import signal
+import sys
+import traceback
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Any, Literal, TypeVar
+
+from pydantic import Field
+
+import sopta
+
+__all__ = ["LocalRunner", "LocalRunnerConfig", "available_cores"]
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+#: environment variables that size the thread pools of BLAS/OpenMP libraries, numba and torch
+THREAD_ENV_VARS = (
+    "OMP_NUM_THREADS",
+    "MKL_NUM_THREADS",
+    "OPENBLAS_NUM_THREADS",
+    "BLIS_NUM_THREADS",
+    "VECLIB_MAXIMUM_THREADS",
+    "NUMEXPR_NUM_THREADS",
+    "NUMBA_NUM_THREADS",
+)
+
+
+class LocalRunnerConfig(sopta.ComponentConfig):
+    """Config of the ``local`` runner."""
+
+    type: Literal["local"] = "local"
+    workers: int | None = Field(
+        default=None,
+        ge=1,
+        description=(
+            "worker processes; null = one per available core; 1 = run every job serially in "
+            "this process (no pool)"
+        ),
+    )
+    threads_per_worker: int = Field(
+        default=1,
+        ge=1,
+        description="BLAS/OpenMP/numba/torch threads in each worker process",
+    )
+    start_method: Literal["spawn", "forkserver"] = Field(
+        default="spawn",
+        description="how worker processes start (never fork: unsafe with numba/torch threads)",
+    )
+
+
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity where the OS reports it)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return max(1, os.cpu_count() or 1)
+
+
+# -- what runs in a worker ------------------------------------------------------------------
+@dataclass(frozen=True, slots=True)
+class _JobFailure:
+    """A job's exception, flattened to text in the worker (exceptions may not unpickle)."""
+
+    error: str
+    traceback: str
+
+
+def _init_worker(threads: int) -> None:
+    """Pool initializer: the parent handles Ctrl-C; cap torch threads if torch is loaded."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for name in THREAD_ENV_VARS:  # for libraries imported later by the job
+        os.environ[name] = str(threads)
+    torch = sys.modules.get("torch")
+    if torch is not None:
+        torch.set_num_threads(threads)
+
+
+def _call_job(fn: Callable[[Any], Any], item: Any) -> Any:
+    """Run one job; an exception comes back as a :class:`_JobFailure` with its traceback."""
+    try:
+        return fn(item)
+    except Exception as exc:  # noqa: BLE001 - reported to the parent with its traceback
+        return _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
+
+
+def _failure_error(index: int, total: int, failure: _JobFailure) -> sopta.SoptaError:
+    return sopta.SoptaError(
+        f"job {index} of {total} failed: {failure.error}\n"
+        f"--- traceback of job {index} ---\n{failure.traceback.rstrip()}"
+    )
+
+
+@contextlib.contextmanager
+def _thread_env(threads: int) -> Iterator[None]:
+    """Set the thread-count variables while workers are spawned, so that they inherit them
+    before numpy or numba is first imported there; restore the parent's values afterwards."""
+    saved = {name: os.environ.get(name) for name in THREAD_ENV_VARS}
+    os.environ.update({name: str(threads) for name in THREAD_ENV_VARS})
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+# -- the runner -----------------------------------------------------------------------------
+class LocalRunner(sopta.Runner):
+    """Runs jobs serially (one worker) or in a pool of spawned worker processes.
+
+    The pool is started by the first :meth:`map` that needs it and kept for later calls until
+    :meth:`close` (also a context manager). After a failure or an interrupt the pool is torn
+    down and a later :meth:`map` starts a fresh one.
+    """
+
+    def __init__(
+        self,
+        workers: int | None = None,
+        *,
+        threads_per_worker: int = 1,
+        start_method: Literal["spawn", "forkserver"] = "spawn",
+    ) -> None:
+        if workers is not None and workers < 1:
+            raise sopta.SoptaError(f"local runner: workers must be >= 1 or None, got {workers}")
+        self.workers = workers if workers is not None else available_cores()
+        self.threads_per_worker = threads_per_worker
+        self.start_method = start_method
+        self._pool: ProcessPoolExecutor | None = None
+        self._pool_size = 0
+
+    def __enter__(self) -> LocalRunner:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    def map(
+        self,
+        fn: Callable[[T], R],
+        items: Sequence[T],
+        on_result: Callable[[int, R], None],
+    ) -> None:
+        items = list(items)
+        if not items:
+            return
+        if self.workers == 1:
+            self._map_serial(fn, items, on_result)
+        else:
+            self._map_pool(fn, items, on_result)
+
+    def _map_serial(
+        self, fn: Callable[[T], R], items: list[T], on_result: Callable[[int, R], None]
+    ) -> None:
+        total = len(items)
+        for index, item in enumerate(items):
+            try:
+                result = fn(item)
+            except Exception as exc:
+                failure = _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
+                raise _failure_error(index, total, failure) from exc
+            on_result(index, result)
+
+    def _ensure_pool(self, size: int) -> ProcessPoolExecutor:
+        if self._pool is not None and self._pool_size >= size:
+            return self._pool
+        self._terminate_pool()
+        context = multiprocessing.get_context(self.start_method)
+        self._pool = ProcessPoolExecutor(
+            max_workers=size,
+            mp_context=context,
+            initializer=_init_worker,
+            initargs=(self.threads_per_worker,),
+        )
+        self._pool_size = size
+        return self._pool
+
+    def _map_pool(
+        self, fn: Callable[[T], R], items: list[T], on_result: Callable[[int, R], None]
+    ) -> None:
+        total = len(items)
+        pool = self._ensure_pool(min(self.workers, total))
+        futures: dict[Future[Any], int] = {}
+        try:
+            # workers are spawned on demand by submit: they inherit the thread limits
+            with _thread_env(self.threads_per_worker):
+                for index, item in enumerate(items):
+                    futures[pool.submit(_call_job, fn, item)] = index
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for future in sorted(done, key=futures.__getitem__):  # stable order per batch
+                    index = futures[future]
+                    result = self._result_of(future, index, total)
+                    on_result(index, result)
+        except BaseException:
+            # the first error (a job's, on_result's or Ctrl-C) stops everything: cancel what is
+            # queued and terminate what runs, rather than waiting for long jobs to finish
+            for future in futures:
+                future.cancel()
+            self._terminate_pool()
+            raise
+
+    @staticmethod
+    def _result_of(future: Future[Any], index: int, total: int) -> Any:
+        try:
+            result = future.result()
+        except BrokenProcessPool:
+            raise sopta.SoptaError(
+                f"job {index} of {total}: a worker process died unexpectedly (killed, out of "
+                "memory, or crashed in native code); no traceback is available"
+            ) from None
+        except Exception as exc:  # e.g. the job's result or item could not be pickled
+            raise sopta.SoptaError(
+                f"job {index} of {total} could not be run or its result returned: "
+                f"{type(exc).__name__}: {exc}"
+            ) from exc
+        if isinstance(result, _JobFailure):
+            raise _failure_error(index, total, result)
+        return result
+
+    def _terminate_pool(self) -> None:
+        pool, self._pool, self._pool_size = self._pool, None, 0
+        if pool is None:
+            return
+        # ProcessPoolExecutor has no public way to stop running jobs before Python 3.14
+        # (terminate_workers); terminate the worker processes, then let it clean up.
+        terminate = getattr(pool, "terminate_workers", None)
+        if callable(terminate):
+            terminate()
+        else:
+            processes = dict(getattr(pool, "_processes", None) or {})
+            for process in processes.values():
+                if process.is_alive():
+                    process.terminate()
+        pool.shutdown(wait=True, cancel_futures=True)
+
+    def close(self) -> None:
+        """Shut the worker pool down (waits for nothing: no job is running between maps)."""
+        pool, self._pool, self._pool_size = self._pool, None, 0
+        if pool is not None:
+            pool.shutdown(wait=True, cancel_futures=True)
+
+
+def _build(config: LocalRunnerConfig, ctx: sopta.BuildContext) -> LocalRunner:
+    return LocalRunner(
+        config.workers,
+        threads_per_worker=config.threads_per_worker,
+        start_method=config.start_method,
+    )
+
+
+@sopta.hookimpl
+def sopta_runners() -> list[sopta.ComponentSpec]:
+    return [
+        sopta.ComponentSpec(
+            name="local",
+            factory=_build,
+            config_model=LocalRunnerConfig,
+            description="runs on this machine: serially (workers: 1) or a pool of processes",
+        )
+    ]

@@ -35,7 +35,9 @@ __all__ = ["DenseTraces", "SparseTraces", "select_numpy"]
 
 
 @njit(cache=True)
-def _select(q_flat: FloatArray, row: int, n_actions: int, epsilon: float, u: FloatArray, upos: int) -> int:
+def _select(
+    q_flat: FloatArray, row: int, n_actions: int, epsilon: float, u: FloatArray, upos: int
+) -> int:
     """Epsilon-greedy choice in state ``row`` with random tie-breaking (see module docstring)."""
     u_explore = u[upos]
     u_pick = u[upos + 1]
@@ -133,9 +135,11 @@ def _decide(
     """One non-terminal SMDP decision: choose a' in s', then update with
     ``delta = R + gamma^k Q(s', a') - Q(s, a)``. Returns (a', n_active)."""
     next_action = _select(q_flat, next_state, n_actions, epsilon, u, upos)
-    delta = reward + discount * q_flat[next_state * n_actions + next_action] - q_flat[
-        state * n_actions + action
-    ]
+    delta = (
+        reward
+        + discount * q_flat[next_state * n_actions + next_action]
+        - q_flat[state * n_actions + action]
+    )
     n_active = _update(
         q_flat,
         trace_index,
@@ -302,8 +306,10 @@ class DenseTraces:
         upos: int,
     ) -> int:
         next_action = select_numpy(self.q, next_state, epsilon, u, upos)
-        delta = reward + discount * float(self.q[next_state, next_action]) - float(
-            self.q[state, action]
+        delta = (
+            reward
+            + discount * float(self.q[next_state, next_action])
+            - float(self.q[state, action])
         )
         self.final(state, action, delta, alpha, decay, cutoff, accumulate)
         return next_action

@@ -1,0 +1,144 @@
+"""The paper's two control laws (Spatial Semantic Hierarchy, control level).
+
+* Trajectory following (TF) "simply repeats its primitive action until a new prototype becomes
+  the winner": it carries the robot out of the current distinctive state into the
+  neighbourhood of another.
+* Hill climbing (HC) "hillclimbs on the winning feature by sampling the gradient of the feature
+  activation in the direction of each action, and choosing and executing the action for which
+  the gradient was highest. It repeats this process until each action's gradient is negative":
+  it carries the robot to the distinctive state, the local maximum of the winner's activation.
+
+Every primitive step goes through ``ctx.step`` (which checks the goal on every step), and both
+laws stop as soon as the episode ends.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext
+
+__all__ = ["HillClimbing", "TrajectoryFollowing"]
+
+
+class TrajectoryFollowing(ControlLaw):
+    """Repeat ``action`` until the winner differs from the winner when the law started.
+
+    Also stops after a collision (``stop_on_collision``: a collided move is undone, so
+    repeating it would only collide again), after ``max_steps`` steps, or when the episode
+    ends.
+    """
+
+    def __init__(self, max_steps: int = 500, stop_on_collision: bool = True) -> None:
+        self.max_steps = int(max_steps)
+        self.stop_on_collision = bool(stop_on_collision)
+
+    def run(self, ctx: OptionContext, action: int) -> None:
+        start_winner = ctx.winner
+        stop_on_collision = self.stop_on_collision
+        for _ in range(self.max_steps):
+            if not ctx.step(action):
+                return
+            if ctx.winner != start_winner:
+                return
+            if stop_on_collision and ctx.collided:
+                return
+
+
+class HillClimbing(ControlLaw):
+    """Climb the activation ``a_j(x) = -||x - w_j||`` of the winning unit ``j``.
+
+    Per step, with ``x`` the current sensation and ``x_a = peek(a)`` the sensation action ``a``
+    would produce (the world's lookahead, without moving)::
+
+        g_a = a_j(x_a) - a_j(x)            for every primitive a
+        a*  = argmax_a g_a                 (lowest index on ties)
+
+    and take ``a*`` unless the climb has converged:
+
+    * ``stop_rule="nonpositive"`` (default): stop when every ``g_a <= tolerance``. Each step
+      then strictly raises the climbed activation, so the climb cannot cycle and ends at a
+      local maximum with respect to the primitive actions. A move that would collide is undone,
+      so its ``g_a`` is exactly 0 and never taken.
+    * ``stop_rule="negative"``: the paper's wording, "until each action's gradient is
+      negative": stop only when every ``g_a < -tolerance``; flat moves (``g_a = 0``, e.g. a
+      collision or a turn the sensor cannot see) are taken, so on a plateau the climb runs to
+      ``max_steps``.
+
+    Which unit is climbed (``target``):
+
+    * ``"current_winner"`` (default): ``j`` is re-read from ``ctx.winner`` before every step,
+      so the climb ends at a local maximum of the unit that wins *there*: a distinctive state
+      in the paper's sense (a local best match for some feature). The climbed quantity is then
+      ``max_i a_i(x)``, which also rises strictly under the default rule: ``a_j(x') > a_j(x) =
+      max_i a_i(x)``.
+    * ``"start_winner"``: ``j`` is the winner when hill climbing started, kept to the end (the
+      prototype trajectory following just reached), even if another unit wins mid-climb.
+
+    Also stops after ``max_steps`` steps or when the episode ends.
+    """
+
+    def __init__(
+        self,
+        max_steps: int = 200,
+        stop_rule: str = "nonpositive",
+        tolerance: float = 0.0,
+        target: str = "current_winner",
+    ) -> None:
+        if stop_rule not in ("nonpositive", "negative"):
+            raise ValueError(f"unknown stop_rule {stop_rule!r}")
+        if target not in ("current_winner", "start_winner"):
+            raise ValueError(f"unknown target {target!r}")
+        self.max_steps = int(max_steps)
+        self.stop_rule = stop_rule
+        self.tolerance = float(tolerance)
+        self.target = target
+        # strict: converged when every g_a < -tolerance; else when every g_a <= tolerance
+        self._strict = stop_rule == "negative"
+        self._threshold = -self.tolerance if self._strict else self.tolerance
+        self._buffer: FloatArray | None = None
+
+    def run(self, ctx: OptionContext, action: int) -> None:
+        features = ctx.features
+        n_actions = ctx.world.n_actions
+        # The activation is the interface's -||x - w||: use the prototypes directly, through
+        # one scratch buffer (rows: the n_actions lookaheads, then the current sensation), so
+        # no array is allocated per peek; a learner that redefines activation() is honoured.
+        fast = type(features).activation is FeatureLearner.activation
+        buffer = self._buffer
+        if fast and (buffer is None or buffer.shape != (n_actions + 1, features.dim)):
+            buffer = self._buffer = np.empty((n_actions + 1, features.dim))
+        unit = ctx.winner
+        follow_winner = self.target == "current_winner"
+        threshold = self._threshold
+        strict = self._strict
+        for _ in range(self.max_steps):
+            if follow_winner:
+                unit = ctx.winner
+            if fast:
+                assert buffer is not None
+                for a in range(n_actions):
+                    buffer[a] = ctx.peek(a)
+                buffer[n_actions] = ctx.observation
+                gradients = _activation_gradients(buffer, features.prototypes[unit])
+            else:
+                here = features.activation(ctx.observation, unit)
+                gradients = np.array(
+                    [features.activation(ctx.peek(a), unit) - here for a in range(n_actions)]
+                )
+            best = int(np.argmax(gradients))  # lowest index on ties
+            best_gradient = float(gradients[best])
+            if (best_gradient < threshold) if strict else (best_gradient <= threshold):
+                return
+            if not ctx.step(best):
+                return
+
+
+def _activation_gradients(rows: FloatArray, prototype: FloatArray) -> FloatArray:
+    """``g_a = a(x_a) - a(x) = ||x - w|| - ||x_a - w||`` with ``rows = [x_0 .. x_{n-1}, x]``.
+
+    ``rows`` is scratch: it is overwritten with the differences.
+    """
+    np.subtract(rows, prototype, out=rows)
+    distances = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+    return distances[-1] - distances[:-1]
