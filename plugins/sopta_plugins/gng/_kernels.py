@@ -3,7 +3,7 @@
 Layout: prototypes are stored as the columns of ``wt`` (shape ``(dim, max_nodes)``), so that
 the squared distance of one input to every unit is accumulated row by row over contiguous
 memory (SIMD across units). For each unit the sum runs over the input dimensions in order
-``j = 0, 1, ..., dim-1`` -- the same order as ``np.sum(diff * diff, axis=0)`` on that layout --
+``j = 0, 1, ..., dim-1`` -- the same order as ``np.cumsum(diff * diff, axis=0)[-1]`` on that layout --
 so the numba kernels and the pure-numpy reference give bit-identical distances, winners and
 prototypes.
 
@@ -307,9 +307,13 @@ def fit_numba(
 # numpy reference backend
 # --------------------------------------------------------------------------------------------
 def squared_distances_numpy(wt: FloatArray, n: int, x: FloatArray) -> FloatArray:
-    """Squared distance of ``x`` to each of the first n units (sum over axis 0, in order)."""
+    """Squared distance of ``x`` to each of the first n units, summed over j in order.
+
+    ``cumsum`` is sequential by definition (``np.sum`` may switch to pairwise summation for
+    some shapes), which is what makes this bit-identical to the numba kernel.
+    """
     diff = wt[:, :n] - x[:, None]
-    return np.sum(diff * diff, axis=0)
+    return np.cumsum(diff * diff, axis=0)[-1]
 
 
 def winner_numpy(wt: FloatArray, n: int, x: FloatArray) -> int:

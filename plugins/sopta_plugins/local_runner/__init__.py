@@ -102,7 +102,7 @@ def _call_job(fn: Callable[[Any], Any], item: Any) -> Any:
     """Run one job; an exception comes back as a :class:`_JobFailure` with its traceback."""
     try:
         return fn(item)
-    except Exception as exc:  # noqa: BLE001 - reported to the parent with its traceback
+    except Exception as exc:  # reported to the parent with its traceback
         return _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
 
 

@@ -18,8 +18,8 @@ and anything a job writes (the results directory) must be on a filesystem all no
 
 from __future__ import annotations
 
-import importlib.util
 import os
+import re
 import sys
 import traceback
 from collections.abc import Callable, Sequence
@@ -77,6 +77,9 @@ class RayRunnerConfig(sopta.ComponentConfig):
     )
 
 
+_ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")
+
+
 # -- what runs in a task --------------------------------------------------------------------
 @dataclass(frozen=True, slots=True)
 class _JobFailure:
@@ -95,18 +98,23 @@ def _call_job(fn: Callable[[Any], Any], item: Any, threads: int) -> Any:
         torch.set_num_threads(threads)
     try:
         return fn(item)
-    except Exception as exc:  # noqa: BLE001 - reported to the driver with its traceback
+    except Exception as exc:  # reported to the driver with its traceback
         return _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
 
 
 def _require_ray() -> Any:
-    if importlib.util.find_spec("ray") is None:
+    try:
+        import ray
+    except ImportError as exc:
         raise sopta.SoptaError(
-            "the ray runner needs Ray, which is not installed: pip install 'sopta[ray]'"
-        )
-    import ray
-
+            f"the ray runner needs Ray, which cannot be imported ({exc}): pip install 'sopta[ray]'"
+        ) from None
     return ray
+
+
+def _plain(text: str) -> str:
+    """Ray's error text without its terminal colour codes."""
+    return _ANSI_ESCAPE.sub("", text)
 
 
 # -- the runner -----------------------------------------------------------------------------
@@ -198,7 +206,7 @@ class RayRunner(sopta.Runner):
             for ref in pending:  # the first error stops every other job
                 try:
                     ray.cancel(ref, force=True)
-                except Exception:  # noqa: BLE001, S110 - already finished or gone
+                except Exception:  # already finished or gone
                     pass
             raise
 
@@ -207,10 +215,15 @@ class RayRunner(sopta.Runner):
         try:
             result = ray.get(ref)
         except ray.exceptions.RayTaskError as exc:  # failed outside fn, e.g. unpickling the item
-            raise sopta.SoptaError(f"job {index} of {total} failed in Ray: {exc}") from None
+            raise sopta.SoptaError(
+                f"job {index} of {total} failed in Ray before or after running the job (the job's "
+                "function and items must be importable on every Ray worker: installed, in the "
+                f"working directory, or shipped with init_kwargs.runtime_env): {_plain(str(exc))}"
+            ) from None
         except ray.exceptions.RayError as exc:  # worker or node died, out of memory, ...
             raise sopta.SoptaError(
-                f"job {index} of {total}: Ray could not run it ({type(exc).__name__}): {exc}"
+                f"job {index} of {total}: Ray could not run it ({type(exc).__name__}): "
+                f"{_plain(str(exc))}"
             ) from None
         if isinstance(result, _JobFailure):
             raise sopta.SoptaError(

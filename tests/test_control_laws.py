@@ -1,0 +1,258 @@
+"""Trajectory following and hill climbing terminate as the paper specifies."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+import sopta
+from sopta import ControlLawOption, FloatArray, OptionContext
+from sopta.testing import FakeFeatureLearner, FakeWorld
+from sopta_plugins.control_laws import (
+    HillClimbing,
+    HillClimbingConfig,
+    TrajectoryFollowing,
+    TrajectoryFollowingConfig,
+)
+
+AHEAD, BACK, LEFT, RIGHT = 0, 1, 2, 3
+
+
+def sense(world: FakeWorld, x: float) -> FloatArray:
+    return world.sensor.sense(np.array([x, 0.0, 0.0]))
+
+
+def context(world: FakeWorld, features: FakeFeatureLearner, x: float = 0.0) -> OptionContext:
+    world.reset(np.random.default_rng(0))
+    observation = world.place(np.array([x, 0.0, 0.0]))
+    ctx = OptionContext(world, features, 1.0, observation, record=True)
+    ctx.begin_option()
+    return ctx
+
+
+def tf(**config: object) -> TrajectoryFollowing:
+    law = sopta.get_registry().build("control_law", TrajectoryFollowingConfig(**config))  # type: ignore[arg-type]
+    assert isinstance(law, TrajectoryFollowing)
+    return law
+
+
+def hc(**config: object) -> HillClimbing:
+    law = sopta.get_registry().build("control_law", HillClimbingConfig(**config))  # type: ignore[arg-type]
+    assert isinstance(law, HillClimbing)
+    return law
+
+
+def two_units(world: FakeWorld) -> FakeFeatureLearner:
+    """Unit 0 at x = 8 and unit 1 at x = 3: along the corridor the winners are
+    0 0 1 1 1 0 0 0 0 0 0 (x = 0..10), and unit 0's activation has a local maximum at x = 2."""
+    return FakeFeatureLearner(np.stack([sense(world, 8.0), sense(world, 3.0)]))
+
+
+def position(ctx: OptionContext) -> float:
+    return float(ctx.world.pose[0])
+
+
+# -- trajectory following ------------------------------------------------------------------
+@pytest.mark.parametrize("start", [0.0, 2.0, 4.0])
+def test_tf_stops_on_the_first_step_with_a_new_winner(start: float) -> None:
+    world = FakeWorld(length=10)
+    features = FakeFeatureLearner.for_world(world, n_units=5)  # prototypes at 0, 2.5, 5, 7.5, 10
+    winners = [features.winner(sense(world, x)) for x in range(11)]
+    expected = next(x for x in range(int(start) + 1, 11) if winners[x] != winners[int(start)])
+    ctx = context(world, features, start)
+    tf().run(ctx, AHEAD)
+    assert position(ctx) == expected
+    assert ctx.steps == expected - start
+    assert ctx.winner == winners[expected] != ctx.start_winner
+    # every earlier step kept the start winner
+    assert [features.winner(sense(world, p[0])) for p in ctx.trajectory[:-1]] == [  # type: ignore[index]
+        winners[int(start)]
+    ] * int(expected - start)
+
+
+def test_tf_stops_on_a_collision_unless_configured_not_to() -> None:
+    world = FakeWorld(length=10)
+    features = FakeFeatureLearner.for_world(world, n_units=5)
+    ctx = context(world, features)
+    tf().run(ctx, BACK)  # x = 0: backing up leaves the corridor
+    assert (ctx.steps, ctx.collisions, position(ctx)) == (1, 1, 0.0)
+
+    ctx = context(world, features)
+    tf(stop_on_collision=False, max_steps=7).run(ctx, BACK)
+    assert (ctx.steps, ctx.collisions, position(ctx)) == (7, 7, 0.0)
+
+
+def test_tf_stops_at_its_step_cap() -> None:
+    world = FakeWorld(length=10)
+    features = FakeFeatureLearner.for_world(world, n_units=2)  # winner changes only at x = 6
+    ctx = context(world, features)
+    tf(max_steps=3).run(ctx, AHEAD)
+    assert (ctx.steps, position(ctx), ctx.winner) == (3, 3.0, ctx.start_winner)
+
+
+def test_tf_stops_when_the_episode_ends() -> None:
+    world = FakeWorld(length=10, goal=3)
+    features = FakeFeatureLearner.for_world(world, n_units=2)
+    ctx = context(world, features)
+    tf().run(ctx, AHEAD)
+    assert ctx.terminated and ctx.steps == 3 and ctx.winner == ctx.start_winner
+
+    world = FakeWorld(length=10, max_steps=2)
+    ctx = context(world, features)
+    tf().run(ctx, AHEAD)
+    assert ctx.truncated and ctx.steps == 2
+
+
+# -- hill climbing -------------------------------------------------------------------------
+def test_hc_climbs_to_the_winning_prototype_and_stops_there() -> None:
+    world = FakeWorld(length=10)
+    features = two_units(world)
+    ctx = context(world, features, 5.0)  # unit 0 wins at x = 5 ...
+    assert ctx.winner == 0
+    hc().run(ctx, AHEAD)  # ... and its prototype is at x = 8
+    assert position(ctx) == 8.0 and ctx.steps == 3
+    assert features.activation(ctx.observation, 0) == 0.0
+    # at the prototype every gradient is <= 0 (ahead/back < 0, turns = 0): it stays
+    ctx.begin_option()
+    hc().run(ctx, AHEAD)
+    assert ctx.steps == 0
+
+
+def test_hc_ends_at_a_local_maximum_of_the_final_winner() -> None:
+    world = FakeWorld(length=10)
+    features = FakeFeatureLearner.for_world(world, n_units=5)
+    for start in range(11):
+        ctx = context(world, features, float(start))
+        hc().run(ctx, AHEAD)
+        here = features.activation(ctx.observation, ctx.winner)
+        for action in range(world.n_actions):
+            assert features.activation(world.peek(action), ctx.winner) <= here
+
+
+def test_hc_target_current_winner_vs_start_winner() -> None:
+    world = FakeWorld(length=10)
+    features = two_units(world)
+    # from x = 0 unit 0 wins; climbing it leads to x = 2, where unit 1 takes over
+    follow = context(world, features, 0.0)
+    hc().run(follow, AHEAD)
+    assert position(follow) == 3.0 and follow.winner == 1  # climbed unit 1 to its prototype
+    fixed = context(world, features, 0.0)
+    hc(target="start_winner").run(fixed, AHEAD)
+    assert position(fixed) == 2.0  # local maximum of unit 0, although unit 1 wins there
+    assert fixed.winner == 1
+
+
+def test_hc_paper_rule_takes_flat_moves_until_its_cap() -> None:
+    world = FakeWorld(length=10)
+    features = two_units(world)
+    ctx = context(world, features, 8.0)
+    # turning leaves the corridor sensor unchanged: gradient exactly 0, not negative
+    hc(stop_rule="negative", max_steps=9).run(ctx, AHEAD)
+    assert ctx.steps == 9 and position(ctx) == 8.0
+    assert ctx.world.pose[2] != 0.0  # it turned
+    ctx.begin_option()
+    hc(stop_rule="negative", tolerance=0.0, max_steps=9).run(ctx, AHEAD)
+    assert ctx.steps == 9
+
+
+def test_hc_tolerance_ignores_small_gains() -> None:
+    world = FakeWorld(length=10)
+    features = two_units(world)
+    ctx = context(world, features, 5.0)
+    gain = features.activation(world.peek(AHEAD), 0) - features.activation(ctx.observation, 0)
+    assert gain > 0
+    hc(tolerance=gain * 1.01).run(ctx, AHEAD)
+    assert ctx.steps == 0
+
+
+def test_hc_stops_when_the_episode_ends() -> None:
+    world = FakeWorld(length=10, goal=7)
+    features = two_units(world)
+    ctx = context(world, features, 5.0)
+    hc().run(ctx, AHEAD)
+    assert ctx.terminated and position(ctx) == 7.0 and ctx.steps == 2
+
+
+def test_hc_stops_at_its_cap() -> None:
+    world = FakeWorld(length=10)
+    features = two_units(world)
+    ctx = context(world, features, 5.0)
+    hc(max_steps=1).run(ctx, AHEAD)
+    assert ctx.steps == 1 and position(ctx) == 6.0
+
+
+class RepellingFeatures(FakeFeatureLearner):
+    """A learner that redefines activation (+distance): climbing it drives *away* from w."""
+
+    def activation(self, x: FloatArray, unit: int) -> float:
+        return -super().activation(x, unit)
+
+
+class SameActivation(FakeFeatureLearner):
+    """Redefines activation with the interface's own formula: forces the generic path."""
+
+    def activation(self, x: FloatArray, unit: int) -> float:
+        return super().activation(x, unit)
+
+
+def test_hc_honours_a_learners_own_activation() -> None:
+    world = FakeWorld(length=10)
+    prototypes = two_units(world).prototypes
+    ctx = context(world, RepellingFeatures(prototypes), 5.0)
+    hc(target="start_winner").run(ctx, AHEAD)
+    assert position(ctx) == 0.0  # moved away from unit 0's prototype at x = 8, to the wall
+
+    for start in range(11):
+        fast = context(world, FakeFeatureLearner(prototypes), float(start))
+        hc().run(fast, AHEAD)
+        fast_path = [p.tolist() for p in fast.trajectory]  # type: ignore[union-attr]
+        generic = context(world, SameActivation(prototypes), float(start))
+        hc().run(generic, AHEAD)
+        assert [p.tolist() for p in generic.trajectory] == fast_path  # type: ignore[union-attr]
+
+
+# -- the paper's options -------------------------------------------------------------------
+def test_tf_then_hc_option_reaches_the_next_distinctive_state() -> None:
+    world = FakeWorld(length=10, goal=11)  # no goal in the corridor
+    features = two_units(world)
+    option = ControlLawOption(AHEAD, "tf-ahead-then-hillclimb", [tf(), hc()])
+    ctx = context(world, features, 8.0)  # at unit 0's prototype
+    option.execute(ctx)
+    # unit 0 wins up to the wall: TF-ahead runs into it, HC climbs back to unit 0's prototype
+    assert position(ctx) == 8.0 and ctx.collisions == 1 and ctx.steps == 5
+    ctx = context(world, features, 8.0)
+    ControlLawOption(BACK, "tf-back-then-hillclimb", [tf(), hc()]).execute(ctx)
+    # TF-back runs to x = 4 where unit 1 wins, HC climbs unit 1 to its prototype at x = 3
+    assert position(ctx) == 3.0 and ctx.winner == 1 and ctx.steps == 5
+
+
+def test_options_stop_inside_hc_when_the_goal_is_reached() -> None:
+    world = FakeWorld(length=10, goal=4)
+    features = FakeFeatureLearner(np.stack([sense(world, 0.0), sense(world, 6.0)]))
+    ctx = context(world, features, 0.0)
+    ControlLawOption(AHEAD, "tf-ahead-then-hillclimb", [tf(), hc()]).execute(ctx)
+    assert ctx.terminated and position(ctx) == 4.0
+
+
+# -- configuration -------------------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("model", "bad"),
+    [
+        (TrajectoryFollowingConfig, {"max_steps": 0}),
+        (TrajectoryFollowingConfig, {"stop_on_colision": True}),
+        (HillClimbingConfig, {"tolerance": -1.0}),
+        (HillClimbingConfig, {"stop_rule": "positive"}),
+        (HillClimbingConfig, {"target": "any"}),
+    ],
+)
+def test_bad_config_is_refused(model: type, bad: dict[str, object]) -> None:
+    with pytest.raises(ValidationError):
+        model(**bad)
+
+
+def test_both_laws_are_registered_with_paper_defaults() -> None:
+    laws = sopta.get_registry().components("control_law")
+    assert {"trajectory_following", "hill_climbing"} <= set(laws)
+    assert TrajectoryFollowingConfig().stop_on_collision is True
+    assert HillClimbingConfig().stop_rule == "nonpositive"
