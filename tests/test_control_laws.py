@@ -201,7 +201,8 @@ def test_hc_honours_a_learners_own_activation() -> None:
     prototypes = two_units(world).prototypes
     ctx = context(world, RepellingFeatures(prototypes), 5.0)
     hc(target="start_winner").run(ctx, AHEAD)
-    assert position(ctx) == 0.0  # moved away from unit 0's prototype at x = 8, to the wall
+    # moved away from unit 0's prototype at x = 8, to the local maximum of the distance
+    assert position(ctx) == 3.0
 
     for start in range(11):
         fast = context(world, FakeFeatureLearner(prototypes), float(start))

@@ -1,0 +1,168 @@
+"""Experiment configs: merging, extends, conditions, overrides and located errors."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import fake_plugin
+import pytest
+
+import sopta
+from sopta._config import build_models, load_experiment
+
+BASE = """\
+name: demo
+runs: 2
+episodes: 3
+agent:
+  world: {type: corridor, length: 6}
+  explorer: {type: fake_explorer}
+  feature_learner:
+    type: fixed_prototypes
+    units: 4
+  actions: {type: options}
+  learner: {type: fake_learner}
+conditions:
+  primitive: {agent.actions.type: primitive}
+  options: {}
+"""
+
+
+@pytest.fixture
+def registry() -> sopta.Registry:
+    return fake_plugin.registry()
+
+
+def write(tmp_path: Path, name: str, text: str) -> Path:
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+def load(path: Path, registry: sopta.Registry, *overrides: str):  # type: ignore[no-untyped-def]
+    return load_experiment(path, overrides, registry=registry)
+
+
+def error(path: Path, registry: sopta.Registry, *overrides: str) -> str:
+    with pytest.raises(sopta.ConfigError) as info:
+        load(path, registry, *overrides)
+    return str(info.value)
+
+
+def test_conditions_are_overrides_of_the_base_agent(
+    tmp_path: Path, registry: sopta.Registry
+) -> None:
+    exp = load(write(tmp_path, "x.yaml", BASE), registry)
+    assert list(exp.conditions) == ["primitive", "options"]
+    assert exp.conditions["primitive"].actions.type == "primitive"
+    options = exp.conditions["options"].actions
+    assert [law.type for law in options.laws] == ["trajectory_following", "hill_climbing"]
+    assert exp.conditions["options"].world.length == 6
+    assert exp.config.runs == 2 and exp.name == "demo"
+
+
+def test_no_conditions_means_one_default_condition(
+    tmp_path: Path, registry: sopta.Registry
+) -> None:
+    text = BASE.split("conditions:")[0]
+    exp = load(write(tmp_path, "x.yaml", text), registry)
+    assert list(exp.conditions) == ["default"]
+
+
+def test_command_line_overrides_are_validated(tmp_path: Path, registry: sopta.Registry) -> None:
+    path = write(tmp_path, "x.yaml", BASE)
+    exp = load(path, registry, "episodes=7", "agent.feature_learner.units=9")
+    assert exp.config.episodes == 7
+    assert exp.conditions["options"].feature_learner.units == 9
+    message = error(path, registry, "agent.feature_learner.units=-1")
+    assert message == (
+        "<command line 'agent.feature_learner.units=-1'>: agent.feature_learner.units: "
+        "Input should be greater than 0"
+    )
+
+
+def test_switching_type_replaces_the_section(tmp_path: Path, registry: sopta.Registry) -> None:
+    path = write(tmp_path, "x.yaml", BASE)
+    exp = load(path, registry, "agent.feature_learner.type=other_features")
+    assert exp.conditions["options"].feature_learner.model_dump() == {
+        "type": "other_features",
+        "rows": 3,
+    }
+
+
+def test_extends_states_only_what_differs(tmp_path: Path, registry: sopta.Registry) -> None:
+    write(tmp_path, "base.yaml", BASE)
+    child = write(
+        tmp_path,
+        "child.yaml",
+        "extends: base.yaml\nname: child\nagent:\n  feature_learner: {units: 2}\n",
+    )
+    exp = load(child, registry)
+    assert exp.name == "child" and exp.config.runs == 2
+    assert exp.conditions["primitive"].feature_learner.units == 2
+    assert exp.conditions["primitive"].actions.type == "primitive"
+
+
+def test_an_extends_cycle_is_reported(tmp_path: Path, registry: sopta.Registry) -> None:
+    write(tmp_path, "a.yaml", "extends: b.yaml\n")
+    write(tmp_path, "b.yaml", "extends: a.yaml\n")
+    assert "'extends' cycle" in error(tmp_path / "a.yaml", registry)
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (
+            ("units: 4", "units: 0"),
+            "x.yaml:9: agent.feature_learner.units: Input should be greater than 0",
+        ),
+        (("units: 4", "unitz: 4"), "x.yaml:9: agent.feature_learner.unitz: unknown key"),
+        (
+            ("type: fixed_prototypes", "type: kohonen"),
+            "x.yaml:8: agent.feature_learner.type: unknown feature_learner type 'kohonen'; "
+            "known: fixed_prototypes, other_features",
+        ),
+        (("runs: 2", "runs: two"), "x.yaml:2: runs: Input should be a valid integer"),
+        (("name: demo", "name: demo\nbogus: 1"), "x.yaml:2: bogus: unknown key"),
+        (
+            ("primitive: {agent.actions.type: primitive}", "primitive: {agent.actions.type: prim}"),
+            "x.yaml:13: agent.actions.type: unknown type 'prim'",
+        ),
+        (
+            ("  options: {}", "  options: {runs: 3}"),
+            "x.yaml:14: conditions.options: a condition may only override keys under 'agent'",
+        ),
+        (("length: 6", "length: 6, length: 7"), "duplicate key 'length'"),
+        (("agent:", "agent: [oops"), "x.yaml:5: YAML syntax error"),
+    ],
+)
+def test_errors_point_at_file_line_and_dotted_path(
+    tmp_path: Path, registry: sopta.Registry, edit: tuple[str, str], expected: str
+) -> None:
+    path = write(tmp_path, "x.yaml", BASE.replace(*edit))
+    message = error(path, registry)
+    assert expected.replace("x.yaml", str(path)) in message
+
+
+def test_condition_errors_name_the_condition(tmp_path: Path, registry: sopta.Registry) -> None:
+    text = BASE.replace("  options: {}", "  options: {agent.learner.action: -2}")
+    message = error(write(tmp_path, "x.yaml", text), registry)
+    assert message.endswith(
+        ":14: agent.learner.action: Input should be greater than or equal to 0 "
+        "(in condition 'options')"
+    )
+
+
+def test_a_missing_file_is_reported(tmp_path: Path, registry: sopta.Registry) -> None:
+    assert error(tmp_path / "nope.yaml", registry).endswith("nope.yaml: no such config file")
+
+
+def test_yaml_is_loaded_safely(tmp_path: Path, registry: sopta.Registry) -> None:
+    text = BASE.replace("name: demo", "name: !!python/object/apply:os.system ['echo hi']")
+    assert "YAML syntax error" in error(write(tmp_path, "x.yaml", text), registry)
+
+
+def test_the_schema_is_assembled_from_the_plugins(registry: sopta.Registry) -> None:
+    schema = build_models(registry).experiment.model_json_schema()
+    text = str(schema)
+    assert "fixed_prototypes" in text and "other_features" in text and "corridor" in text
