@@ -63,6 +63,10 @@ def dying_job(item: int) -> int:
     return item
 
 
+def unpicklable_result_job(item: int) -> object:
+    return lambda: item
+
+
 def slow_job(item: int) -> int:
     time.sleep(0.5)
     return item
@@ -203,9 +207,16 @@ def test_pool_reports_a_dead_worker(pool: LocalRunner) -> None:
         collect(pool, dying_job, [0, 1, 2])
 
 
-def test_pool_reports_a_job_that_cannot_be_pickled(pool: LocalRunner) -> None:
-    with pytest.raises(sopta.SoptaError, match="could not be run or its result returned"):
+def test_pool_refuses_what_cannot_be_pickled(pool: LocalRunner) -> None:
+    with pytest.raises(sopta.SoptaError, match="use a module-level function"):
         collect(pool, lambda item: item, [0, 1])
+    with pytest.raises(sopta.SoptaError, match="item 1 cannot be sent"):
+        collect(pool, pid_job, [0, lambda: 1])
+
+
+def test_pool_reports_a_result_that_cannot_be_pickled(pool: LocalRunner) -> None:
+    with pytest.raises(sopta.SoptaError, match="job 0 of 1 ran but its result could not be"):
+        collect(pool, unpicklable_result_job, [0])
 
 
 def test_keyboard_interrupt_shuts_the_pool_down() -> None:

@@ -134,9 +134,20 @@ def _argmin2(dist: FloatArray, n: int) -> tuple[int, int]:
     return s1, s2
 
 
+#: winner_numba's error codes
+NOT_FINITE = -1
+WRONG_LENGTH = -2
+NO_UNITS = -3
+
+
 @njit(cache=True)
 def winner_numba(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> int:
-    """Index of the nearest unit, or -1 when the input is not finite."""
+    """Index of the nearest unit; NOT_FINITE, WRONG_LENGTH (x is not of length dim) or
+    NO_UNITS instead when it cannot answer (checked here to keep the caller's overhead low)."""
+    if x.shape[0] != wt.shape[0]:
+        return WRONG_LENGTH
+    if n < 1:
+        return NO_UNITS
     _squared_distances(wt, n, x, scratch)
     best = 0
     value = scratch[0]
@@ -145,7 +156,7 @@ def winner_numba(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> 
             value = scratch[i]
             best = i
     if not value < np.inf:
-        return -1
+        return NOT_FINITE
     return best
 
 

@@ -18,6 +18,7 @@ __all__ = ["GrowingNeuralGas"]
 
 #: version of the saved-state layout below (bump on incompatible changes)
 STATE_VERSION = 1
+_FLOAT64 = np.dtype(np.float64)
 
 
 class GrowingNeuralGas(sopta.FeatureLearner):
@@ -44,6 +45,7 @@ class GrowingNeuralGas(sopta.FeatureLearner):
         self._error = np.zeros(m)
         self._age = np.full((m, m), -1, dtype=np.int64)
         self._counters = np.zeros(2, dtype=np.int64)  # live units, adaptation steps
+        self._n = 0  # live units as a Python int, for the winner fast path
         self._samples_seen = 0
         self._scratch = np.empty(m)
         self._numba = config.backend == "numba"
@@ -52,7 +54,7 @@ class GrowingNeuralGas(sopta.FeatureLearner):
     # -- sizes and state -------------------------------------------------------------------
     @property
     def n_units(self) -> int:
-        return int(self._counters[kernels.N_UNITS])
+        return self._n
 
     @property
     def max_units(self) -> int:
@@ -123,24 +125,29 @@ class GrowingNeuralGas(sopta.FeatureLearner):
             c.max_nodes,
         )
         self._samples_seen += len(data)
+        self._n = int(self._counters[kernels.N_UNITS])
         self._prototypes_cache = None
 
     # -- queries ---------------------------------------------------------------------------
     def winner(self, x: FloatArray) -> int:
         """Index of the unit nearest to ``x`` (lowest index on ties)."""
         if self._numba:
-            # the agent calls this every primitive step: keep the Python side minimal
-            if type(x) is not np.ndarray or x.shape != (self.dim,) or x.dtype != np.float64:
+            # the agent calls this every primitive step: the common case costs three attribute
+            # tests here, and the kernel checks the length and the unit count itself
+            if type(x) is not np.ndarray or x.ndim != 1 or x.dtype is not _FLOAT64:
                 x = self._check_input(x)
-            n = self._counters[0]
-            if n < 1:
+            best: int = kernels.winner_numba(self._wt, self._n, x, self._scratch)
+            if best >= 0:
+                return best
+            if best == kernels.WRONG_LENGTH:
+                self._check_input(x)
+            if best == kernels.NO_UNITS:
                 self._raise_empty()
-            best = kernels.winner_numba(self._wt, n, x, self._scratch)
         else:
             best = kernels.winner_numpy(self._wt, self._ready(1), self._check_input(x))
-        if best < 0:
-            raise sopta.SoptaError("gng: the input contains NaN or infinite values")
-        return int(best)
+            if best >= 0:
+                return best
+        raise sopta.SoptaError("gng: the input contains NaN or infinite values")
 
     def two_winners(self, x: FloatArray) -> tuple[int, int]:
         """The nearest and the second-nearest unit to ``x``."""
@@ -247,6 +254,7 @@ class GrowingNeuralGas(sopta.FeatureLearner):
         learner._error[:n] = errors
         learner._age[:n, :n] = ages
         learner._counters[:] = (n, steps)
+        learner._n = n
         learner._samples_seen = seen
         problem = learner.graph_problem()
         if problem is not None:

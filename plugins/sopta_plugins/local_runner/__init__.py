@@ -19,6 +19,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing
 import os
+import pickle
 import signal
 import sys
 import traceback
@@ -113,6 +114,25 @@ def _failure_error(index: int, total: int, failure: _JobFailure) -> sopta.SoptaE
     )
 
 
+def _check_picklable(fn: Callable[..., Any], items: list[Any]) -> None:
+    """Refuse, before any worker starts, what spawned workers could not receive."""
+    try:
+        pickle.dumps(fn)
+    except Exception as exc:
+        raise sopta.SoptaError(
+            f"local runner: the job function {fn!r} cannot be sent to worker processes "
+            f"({type(exc).__name__}: {exc}); use a module-level function, or workers: 1"
+        ) from None
+    for index, item in enumerate(items):
+        try:
+            pickle.dumps(item)
+        except Exception as exc:
+            raise sopta.SoptaError(
+                f"local runner: item {index} cannot be sent to worker processes "
+                f"({type(exc).__name__}: {exc})"
+            ) from None
+
+
 @contextlib.contextmanager
 def _thread_env(threads: int) -> Iterator[None]:
     """Set the thread-count variables while workers are spawned, so that they inherit them
@@ -203,6 +223,7 @@ class LocalRunner(sopta.Runner):
         self, fn: Callable[[T], R], items: list[T], on_result: Callable[[int, R], None]
     ) -> None:
         total = len(items)
+        _check_picklable(fn, items)
         pool = self._ensure_pool(min(self.workers, total))
         futures: dict[Future[Any], int] = {}
         try:
@@ -234,9 +255,9 @@ class LocalRunner(sopta.Runner):
                 f"job {index} of {total}: a worker process died unexpectedly (killed, out of "
                 "memory, or crashed in native code); no traceback is available"
             ) from None
-        except Exception as exc:  # e.g. the job's result or item could not be pickled
+        except Exception as exc:  # e.g. the job's result could not be pickled
             raise sopta.SoptaError(
-                f"job {index} of {total} could not be run or its result returned: "
+                f"job {index} of {total} ran but its result could not be returned: "
                 f"{type(exc).__name__}: {exc}"
             ) from exc
         if isinstance(result, _JobFailure):

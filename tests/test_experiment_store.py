@@ -1,0 +1,120 @@
+"""The experiment driver and results store, on the fake components (fast, in-process).
+
+The real components are exercised end to end in tests/test_reproduction.py."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+import sopta
+from sopta._config import load_experiment
+from sopta._experiment import run_experiment
+
+CONFIG = """\
+name: fake-demo
+plugins: [fake_plugin]
+runs: 3
+episodes: 6
+agent:
+  world: {type: corridor, length: 5}
+  explorer: {type: fake_explorer, steps: 20}
+  feature_learner: {type: fixed_prototypes, units: 4}
+  actions: {type: options}
+  learner: {type: fake_learner}
+conditions:
+  primitive: {agent.actions.type: primitive}
+  options: {}
+"""
+
+
+def _experiment(tmp_path: Path, text: str = CONFIG):  # type: ignore[no-untyped-def]
+    path = tmp_path / "fake.yaml"
+    path.write_text(text, encoding="utf-8")
+    return load_experiment(path)
+
+
+def _strip_wall(summary: dict) -> dict:  # type: ignore[type-arg]
+    return {k: v for k, v in summary.items() if k != "wall_s"}
+
+
+def test_run_writes_the_whole_store(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    summary = run_experiment(_experiment(tmp_path), out, quiet=True)
+    assert set(summary["conditions"]) == {"primitive", "options"}
+    options = summary["conditions"]["options"]
+    assert options["runs"] == 3 and options["episodes"] == 6
+    assert set(options["final_return"]) == {"mean", "se", "ci95"}
+    # the corridor goal is 5 cells ahead: primitives need 5 decisions, TF(3)+HC(1) options 2
+    assert summary["conditions"]["primitive"]["greedy"]["decisions_to_goal"] == 5
+    assert options["greedy"] == {
+        "reached_goal": 1.0,
+        "decisions_to_goal": 2.0,
+        "steps_to_goal": 5.0,
+    }
+    on_disk = json.loads((out / "summary.json").read_text())
+    assert on_disk == summary
+    meta = json.loads((out / "experiment.json").read_text())
+    assert meta["experiment"] == "fake-demo" and meta["sopta_version"] == sopta.__version__
+    assert "fake_plugin" in meta["plugins"]
+    log = (out / "conditions" / "options" / "run-0" / "episodes.csv").read_text().splitlines()
+    assert log[0] == "episode,ret,steps,decisions,collisions,reached_goal,wall_s"
+    assert len(log) == 7
+    assert (out / "figures" / "figure4_learning_curves.png").is_file()
+    assert (out / "figures" / "figure3_prototypes.png").is_file()
+    # one feature set shared by both conditions
+    assert len(list((out / "features").iterdir())) == 1
+
+
+def test_a_non_empty_directory_is_refused_without_resume(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    out.mkdir()
+    (out / "precious.txt").write_text("keep me")
+    with pytest.raises(sopta.SoptaError, match="is not empty"):
+        run_experiment(_experiment(tmp_path), out, quiet=True)
+    assert (out / "precious.txt").read_text() == "keep me"
+
+
+def test_resume_after_a_crash_gives_the_uninterrupted_numbers(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    experiment = _experiment(tmp_path)
+    reference = run_experiment(experiment, out, quiet=True)
+    # simulate kill -9 in the middle of run 1 of 'options': no result.json, a torn last row
+    run_dir = out / "conditions" / "options" / "run-1"
+    (run_dir / "result.json").unlink()
+    log = run_dir / "episodes.csv"
+    text = log.read_text()
+    log.write_text(text[: len(text) // 2])
+    (out / "summary.json").unlink()
+    # and before the features of run 2 were written
+    for path in (out / "features").rglob("run-2.*"):
+        path.unlink()
+    with pytest.raises(sopta.SoptaError, match="is not empty"):
+        run_experiment(experiment, out, quiet=True)
+    resumed = run_experiment(experiment, out, resume=True, quiet=True)
+    assert _strip_wall(resumed) == _strip_wall(reference)
+    assert len(log.read_text().splitlines()) == 7
+
+
+def test_resume_refuses_a_directory_of_another_experiment(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    run_experiment(_experiment(tmp_path), out, quiet=True)
+    other = _experiment(tmp_path, CONFIG.replace("episodes: 6", "episodes: 5"))
+    with pytest.raises(sopta.SoptaError, match="with another config"):
+        run_experiment(other, out, resume=True, quiet=True)
+
+
+def test_a_partial_row_never_reaches_the_aggregate(tmp_path: Path) -> None:
+    from sopta._store import ResultsStore
+
+    out = tmp_path / "out"
+    run_experiment(_experiment(tmp_path), out, quiet=True)
+    store = ResultsStore(out)
+    log = store.episodes_file("options", 0)
+    log.write_text(log.read_text() + "6,99999.0,1")  # torn row, no newline
+    assert len(store.read_episodes("options", 0)["ret"]) == 6
+    store.result_file("options", 0).unlink()
+    with pytest.raises(sopta.SoptaError, match="not complete"):
+        store.read_episodes("options", 0)
