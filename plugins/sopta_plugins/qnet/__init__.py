@@ -91,9 +91,7 @@ class QNetConfig(ComponentConfig):
         if self.epsilon_min > self.epsilon:
             raise ValueError(f"epsilon_min {self.epsilon_min} exceeds epsilon {self.epsilon}")
         if self.batch_size > self.buffer_size:
-            raise ValueError(
-                f"batch_size {self.batch_size} exceeds buffer_size {self.buffer_size}"
-            )
+            raise ValueError(f"batch_size {self.batch_size} exceeds buffer_size {self.buffer_size}")
         return self
 
 

@@ -1,0 +1,331 @@
+"""The Kohonen SOM hot paths: nearest-unit search and the online training loop.
+
+Layout: prototypes are the columns of ``wt`` (shape ``(dim, n_units)``), so the squared
+distance of an input to every unit is accumulated over contiguous rows (SIMD across units),
+summed over the input dimensions in order -- the same order as the numpy reference's
+``np.cumsum(diff * diff, axis=0)[-1]``, which makes the distances bit-identical. Unit ``i``
+sits at lattice position ``(px[i], py[i])``.
+
+One training step for input x at step t (Kohonen 1995), with f = min(t, T) / T::
+
+    eta(t)   = eta0 + (eta1 - eta0) f          or  eta0 (eta1 / eta0)^f       (linear / exp.)
+    sigma(t) = sigma0 + (sigma1 - sigma0) f    or  sigma0 (sigma1 / sigma0)^f
+    c        = argmin_i ||x - w_i||^2                                (ties: lowest index)
+    h_i      = exp(-||p_i - p_c||^2 / (2 sigma(t)^2))                (gaussian on the lattice)
+    w_i     += eta(t) h_i (x - w_i)                                   for every unit i
+
+Two interchangeable backends: numba (one compiled loop over the batch) and the numpy reference
+(array operations, one Python iteration per sample). They compute the same expressions in the
+same order; only ``exp`` and ``pow`` come from different libraries (libm vs numpy's SIMD code),
+so prototypes agree to rounding and winners agree exactly (tests check both).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from sopta import FloatArray, IntArray
+
+__all__ = [
+    "NOT_FINITE",
+    "NO_UNITS",
+    "WRONG_LENGTH",
+    "activations_numba",
+    "activations_numpy",
+    "fit_numba",
+    "fit_numpy",
+    "schedule",
+    "squared_distances_numpy",
+    "topographic_errors_numba",
+    "topographic_errors_numpy",
+    "two_winners_numba",
+    "two_winners_numpy",
+    "winner_numba",
+    "winner_numpy",
+    "winners_numba",
+    "winners_numpy",
+]
+
+#: winner_numba's error codes
+NOT_FINITE = -1
+WRONG_LENGTH = -2
+NO_UNITS = -3
+
+
+@njit(cache=True)
+def schedule(v0: float, v1: float, t: int, total: int, exponential: bool) -> float:
+    """The annealed value at step t: from v0 at t = 0 to v1 at t >= total."""
+    f = min(t, total) / total
+    if exponential:
+        return v0 * (v1 / v0) ** f
+    return v0 + (v1 - v0) * f
+
+
+# --------------------------------------------------------------------------------------------
+# numba backend
+# --------------------------------------------------------------------------------------------
+@njit(cache=True)
+def _squared_distances(wt: FloatArray, n: int, x: FloatArray, out: FloatArray) -> None:
+    """``out[i] = sum_j (wt[j, i] - x[j])^2`` for i < n, summed over j in order (eight input
+    rows per pass over the units, so the accumulator is loaded and stored once per eight)."""
+    dim = wt.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    j = 0
+    while j + 8 <= dim:
+        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
+        x4, x5, x6, x7 = x[j + 4], x[j + 5], x[j + 6], x[j + 7]
+        r0, r1, r2, r3 = wt[j], wt[j + 1], wt[j + 2], wt[j + 3]
+        r4, r5, r6, r7 = wt[j + 4], wt[j + 5], wt[j + 6], wt[j + 7]
+        for i in range(n):
+            a = out[i]
+            d = r0[i] - x0
+            a += d * d
+            d = r1[i] - x1
+            a += d * d
+            d = r2[i] - x2
+            a += d * d
+            d = r3[i] - x3
+            a += d * d
+            d = r4[i] - x4
+            a += d * d
+            d = r5[i] - x5
+            a += d * d
+            d = r6[i] - x6
+            a += d * d
+            d = r7[i] - x7
+            a += d * d
+            out[i] = a
+        j += 8
+    while j < dim:
+        xj = x[j]
+        row = wt[j]
+        for i in range(n):
+            d = row[i] - xj
+            out[i] += d * d
+        j += 1
+
+
+@njit(cache=True)
+def _argmin(dist: FloatArray, n: int) -> int:
+    best = 0
+    value = dist[0]
+    for i in range(1, n):
+        if dist[i] < value:
+            value = dist[i]
+            best = i
+    return best
+
+
+@njit(cache=True)
+def _argmin2(dist: FloatArray, n: int) -> tuple[int, int]:
+    """Smallest and second-smallest of ``dist[:n]`` (first index on ties); (-1, -1) when the
+    smallest is not finite."""
+    s1 = 0
+    s2 = -1
+    b1 = dist[0]
+    b2 = np.inf
+    for i in range(1, n):
+        v = dist[i]
+        if v < b1:
+            b2 = b1
+            s2 = s1
+            b1 = v
+            s1 = i
+        elif v < b2 or s2 < 0:
+            b2 = v
+            s2 = i
+    if not b1 < np.inf:
+        return -1, -1
+    return s1, s2
+
+
+@njit(cache=True)
+def winner_numba(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> int:
+    """Index of the nearest unit; NOT_FINITE, WRONG_LENGTH or NO_UNITS when it cannot answer
+    (checked here to keep the caller's per-call overhead low)."""
+    if x.shape[0] != wt.shape[0]:
+        return WRONG_LENGTH
+    if n < 1:
+        return NO_UNITS
+    _squared_distances(wt, n, x, scratch)
+    best = _argmin(scratch, n)
+    if not scratch[best] < np.inf:
+        return NOT_FINITE
+    return best
+
+
+@njit(cache=True)
+def two_winners_numba(
+    wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray
+) -> tuple[int, int]:
+    _squared_distances(wt, n, x, scratch)
+    return _argmin2(scratch, n)
+
+
+@njit(cache=True)
+def winners_numba(wt: FloatArray, n: int, samples: FloatArray, min_d2: FloatArray) -> IntArray:
+    """Winner of every row; ``min_d2`` receives each winner's squared distance."""
+    out = np.empty(samples.shape[0], dtype=np.int64)
+    scratch = np.empty(n)
+    for k in range(samples.shape[0]):
+        _squared_distances(wt, n, samples[k], scratch)
+        out[k] = _argmin(scratch, n)
+        min_d2[k] = scratch[out[k]]
+    return out
+
+
+@njit(cache=True)
+def activations_numba(wt: FloatArray, n: int, x: FloatArray) -> FloatArray:
+    """``-||x - w_i||`` for every unit."""
+    out = np.empty(n)
+    _squared_distances(wt, n, x, out)
+    for i in range(n):
+        out[i] = -np.sqrt(out[i])
+    return out
+
+
+@njit(cache=True)
+def topographic_errors_numba(
+    wt: FloatArray, px: FloatArray, py: FloatArray, samples: FloatArray, adjacent_d2: float
+) -> int:
+    """How many samples have best and second-best units that are not lattice neighbours
+    (lattice distance squared above ``adjacent_d2``)."""
+    n = wt.shape[1]
+    scratch = np.empty(n)
+    errors = 0
+    for k in range(samples.shape[0]):
+        _squared_distances(wt, n, samples[k], scratch)
+        s1, s2 = _argmin2(scratch, n)
+        dx = px[s1] - px[s2]
+        dy = py[s1] - py[s2]
+        if dx * dx + dy * dy > adjacent_d2:
+            errors += 1
+    return errors
+
+
+@njit(cache=True)
+def fit_numba(
+    wt: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+    samples: FloatArray,
+    t: int,
+    total_steps: int,
+    lr0: float,
+    lr1: float,
+    sigma0: float,
+    sigma1: float,
+    exponential: bool,
+) -> int:
+    """Train on every row of ``samples`` in order from step ``t``; return the new step."""
+    dim, n = wt.shape
+    dist = np.empty(n)
+    coef = np.empty(n)
+    for k in range(samples.shape[0]):
+        x = samples[k]
+        lr = schedule(lr0, lr1, t, total_steps, exponential)
+        sigma = schedule(sigma0, sigma1, t, total_steps, exponential)
+        _squared_distances(wt, n, x, dist)
+        c = _argmin(dist, n)
+        two_s2 = 2.0 * sigma * sigma
+        for i in range(n):
+            dx = px[i] - px[c]
+            dy = py[i] - py[c]
+            coef[i] = lr * np.exp(-(dx * dx + dy * dy) / two_s2)
+        for j in range(dim):
+            xj = x[j]
+            row = wt[j]
+            for i in range(n):
+                row[i] += coef[i] * (xj - row[i])
+        t += 1
+    return t
+
+
+# --------------------------------------------------------------------------------------------
+# numpy reference backend
+# --------------------------------------------------------------------------------------------
+def squared_distances_numpy(wt: FloatArray, x: FloatArray) -> FloatArray:
+    """Squared distance of ``x`` to every unit, summed over j in order (``cumsum`` is
+    sequential by definition, where ``np.sum`` may sum pairwise)."""
+    diff = wt - x[:, None]
+    return np.cumsum(diff * diff, axis=0)[-1]
+
+
+def winner_numpy(wt: FloatArray, x: FloatArray) -> int:
+    dist = squared_distances_numpy(wt, x)
+    best = int(np.argmin(dist))
+    return best if np.isfinite(dist[best]) else NOT_FINITE
+
+
+def two_winners_numpy(wt: FloatArray, x: FloatArray) -> tuple[int, int]:
+    dist = squared_distances_numpy(wt, x)
+    s1 = int(np.argmin(dist))
+    if not np.isfinite(dist[s1]):
+        return -1, -1
+    rest = dist.copy()
+    rest[s1] = np.inf
+    s2 = int(np.argmin(rest))
+    if not np.isfinite(rest[s2]):
+        s2 = 1 if s1 == 0 else 0
+    return s1, s2
+
+
+def winners_numpy(wt: FloatArray, samples: FloatArray) -> tuple[IntArray, FloatArray]:
+    winners = np.empty(len(samples), dtype=np.int64)
+    min_d2 = np.empty(len(samples))
+    for k, x in enumerate(samples):
+        dist = squared_distances_numpy(wt, x)
+        winners[k] = int(np.argmin(dist))
+        min_d2[k] = dist[winners[k]]
+    return winners, min_d2
+
+
+def activations_numpy(wt: FloatArray, x: FloatArray) -> FloatArray:
+    return -np.sqrt(squared_distances_numpy(wt, x))
+
+
+def topographic_errors_numpy(
+    wt: FloatArray, px: FloatArray, py: FloatArray, samples: FloatArray, adjacent_d2: float
+) -> int:
+    errors = 0
+    for x in samples:
+        s1, s2 = two_winners_numpy(wt, x)
+        dx = px[s1] - px[s2]
+        dy = py[s1] - py[s2]
+        errors += int(dx * dx + dy * dy > adjacent_d2)
+    return errors
+
+
+def schedule_numpy(v0: float, v1: float, t: int, total: int, exponential: bool) -> float:
+    f = min(t, total) / total
+    if exponential:
+        return float(v0 * (v1 / v0) ** f)
+    return float(v0 + (v1 - v0) * f)
+
+
+def fit_numpy(
+    wt: FloatArray,
+    px: FloatArray,
+    py: FloatArray,
+    samples: FloatArray,
+    t: int,
+    total_steps: int,
+    lr0: float,
+    lr1: float,
+    sigma0: float,
+    sigma1: float,
+    exponential: bool,
+) -> int:
+    """Reference implementation of :func:`fit_numba`."""
+    for x in samples:
+        lr = schedule_numpy(lr0, lr1, t, total_steps, exponential)
+        sigma = schedule_numpy(sigma0, sigma1, t, total_steps, exponential)
+        c = int(np.argmin(squared_distances_numpy(wt, x)))
+        dx = px - px[c]
+        dy = py - py[c]
+        coef = lr * np.exp(-(dx * dx + dy * dy) / (2.0 * sigma * sigma))
+        wt += coef[None, :] * (x[:, None] - wt)
+        t += 1
+    return t
