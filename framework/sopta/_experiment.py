@@ -526,16 +526,16 @@ def format_summary(summary: dict[str, Any]) -> str:
 
 
 def plot_cli(target: Sequence[str], out: Path | None) -> int:
-    registry = get_registry()
     if target[0] == "features":
         if len(target) != 2:
             raise SoptaError("usage: sopta plot features FILE [--out PNG]")
-        return _plot_features(registry, Path(target[1]), out)
+        return _plot_features(get_registry(), Path(target[1]), out)
     for item in target:
         store = ResultsStore(Path(item))
         if not store.is_experiment():
             raise SoptaError(f"{item}: not a sopta results directory (no experiment.json)")
-        for path in draw_figures(store, registry, None):
+        plugins = read_json(store.experiment_file)["config"].get("plugins")
+        for path in draw_figures(store, get_registry(plugins), None):
             print(path)
     return 0
 
