@@ -16,6 +16,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -309,7 +310,7 @@ def _load_with_extends(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, 
     merged: dict[str, Any] = {}
     merged_sources: SourceMap = {}
     for parent in parents:
-        parent_path = path.parent / parent
+        parent_path = Path(os.path.normpath(path.parent / parent))
         if not parent_path.is_file():
             raise ConfigError(f"{loc}: extends: no such file {parent_path}")
         pdata, psources = _load_with_extends(parent_path, (*chain, path))

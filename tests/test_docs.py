@@ -1,0 +1,35 @@
+"""Docs that are generated or promised stay true: the configuration reference, the README's
+commands and CI."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+from sopta._docs import configuration_markdown
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_configuration_reference_is_up_to_date() -> None:
+    current = (ROOT / "docs" / "configuration.md").read_text(encoding="utf-8")
+    assert current == configuration_markdown(), "docs/configuration.md is stale: run `sopta docs`"
+
+
+def _bash_blocks(text: str) -> list[str]:
+    return [b.strip() for b in re.findall(r"```bash\n(.*?)```", text, flags=re.S)]
+
+
+def test_readme_has_install_test_and_main_job_commands_and_ci_runs_them() -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    install, test, main_job = _bash_blocks(readme)
+    ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
+    assert install in ci and test in ci
+    assert ci.index(install) < ci.index(test)
+    assert main_job == ".venv/bin/sopta run configs/paper.yaml"
+
+
+def test_docs_links_in_readme_exist() -> None:
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    for link in re.findall(r"\]\((docs/[^)]+)\)", readme):
+        assert (ROOT / link).is_file(), link
