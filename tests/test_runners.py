@@ -7,6 +7,7 @@ Job functions live at module level so that spawned workers and Ray workers can i
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -235,6 +236,55 @@ def test_keyboard_interrupt_shuts_the_pool_down() -> None:
     for process in processes:
         process.join(timeout=10)
         assert not process.is_alive()
+
+
+INTERRUPTED_SCRIPT = """
+import sys
+sys.path.insert(0, {tests_dir!r})
+from sopta_plugins.local_runner import LocalRunner
+from test_runners import slow_job
+
+def on_result(index, result):
+    pids = [p.pid for p in runner._pool._processes.values()]
+    print("running", *pids, flush=True)
+    sys.stdin.readline()  # wait until the test has sent SIGINT
+
+if __name__ == "__main__":
+    runner = LocalRunner(workers=2)
+    runner.map(slow_job, list(range(20)), on_result)
+"""
+
+
+def test_ctrl_c_stops_the_workers_without_noise(tmp_path: Path) -> None:
+    """SIGINT to the whole process group, as a terminal's Ctrl-C: the parent raises
+    KeyboardInterrupt, the workers stay quiet and are gone when it exits."""
+    script = tmp_path / "interrupted.py"
+    script.write_text(INTERRUPTED_SCRIPT.format(tests_dir=str(TESTS_DIR)))
+    process = subprocess.Popen(
+        [sys.executable, str(script)],
+        stdin=subprocess.PIPE,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        start_new_session=True,  # its own process group, like a terminal's foreground job
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        assert process.stdout is not None
+        line = process.stdout.readline()
+        assert line.startswith("running"), line
+        worker_pids = [int(pid) for pid in line.split()[1:]]
+        os.killpg(process.pid, signal.SIGINT)
+        _, stderr = process.communicate(timeout=60)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode != 0
+    assert stderr.count("Traceback (most recent call last)") == 1, stderr
+    assert stderr.rstrip().endswith("KeyboardInterrupt"), stderr
+    for pid in worker_pids:
+        with pytest.raises(ProcessLookupError):
+            os.kill(pid, 0)
 
 
 # -- ray --------------------------------------------------------------------------------------

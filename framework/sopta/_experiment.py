@@ -26,7 +26,7 @@ from ._config import ResolvedExperiment, build_models, config_hash, dump_yaml, l
 from ._errors import SoptaError
 from ._interfaces import BuildContext, FeatureLearner, Runner
 from ._registry import Registry, get_registry
-from ._store import EpisodeLog, ResultsStore, read_json, write_json
+from ._store import EpisodeLog, ResultsStore, finite_json, read_json, write_json
 from ._version import __version__
 
 __all__ = ["compare_cli", "plot_cli", "run_experiment", "run_experiment_cli"]
@@ -301,7 +301,7 @@ def summarize_store(
                 "steps_to_goal": float(np.median(steps)) if steps else None,
             },
         }
-    return out
+    return dict(finite_json(out))
 
 
 # -- figures -------------------------------------------------------------------------------

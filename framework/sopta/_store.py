@@ -33,13 +33,26 @@ import numpy as np
 from ._errors import SoptaError
 from ._state_io import atomic_write_bytes
 
-__all__ = ["EPISODE_FIELDS", "ResultsStore", "read_json", "write_json"]
+__all__ = ["EPISODE_FIELDS", "ResultsStore", "finite_json", "read_json", "write_json"]
 
 EPISODE_FIELDS = ("episode", "ret", "steps", "decisions", "collisions", "reached_goal", "wall_s")
 
 
+def finite_json(data: Any) -> Any:
+    """NaN/inf (e.g. the standard error of a single run) become null: strict JSON has no NaN."""
+    if isinstance(data, float) and not np.isfinite(data):
+        return None
+    if isinstance(data, dict):
+        return {key: finite_json(value) for key, value in data.items()}
+    if isinstance(data, (list, tuple)):
+        return [finite_json(value) for value in data]
+    return data
+
+
 def write_json(path: Path, data: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(data, indent=2, sort_keys=False) + "\n").encode())
+    """Write strict JSON atomically."""
+    text = json.dumps(finite_json(data), indent=2, allow_nan=False)
+    atomic_write_bytes(path, (text + "\n").encode())
 
 
 def read_json(path: Path) -> Any:

@@ -253,7 +253,9 @@ class LocalRunner(sopta.Runner):
         except BrokenProcessPool:
             raise sopta.SoptaError(
                 f"job {index} of {total}: a worker process died unexpectedly (killed, out of "
-                "memory, or crashed in native code); no traceback is available"
+                "memory, or crashed in native code); no traceback is available. If the jobs "
+                "are started from a script, its top-level code must be under "
+                "'if __name__ == \"__main__\":' (spawned workers import the script)"
             ) from None
         except Exception as exc:  # e.g. the job's result could not be pickled
             raise sopta.SoptaError(
