@@ -181,3 +181,17 @@ def test_build_constructs_from_config() -> None:
     registry = fake_plugin.registry()
     world = registry.build("world", fake_plugin.WorldConfig(length=4))
     assert isinstance(world, sopta.World) and world.length == 4  # type: ignore[attr-defined]
+
+
+def test_a_hook_that_raises_is_reported_and_skipped() -> None:
+    class Raising:
+        @sopta.hookimpl
+        def sopta_learners(self) -> list[sopta.ComponentSpec]:
+            raise RuntimeError("boom")
+
+    registry = fake_plugin.registry()
+    registry.register(Raising(), name="raising")
+    with pytest.warns(RuntimeWarning, match="hook sopta_learners raised RuntimeError: boom"):
+        learners = registry.components("learner")
+    assert list(learners) == ["fake_learner"]
+    assert "raising.sopta_learners" in registry.failures
