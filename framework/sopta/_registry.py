@@ -172,7 +172,7 @@ class Registry:
             provider = self._providers[impl.plugin_name]
             try:
                 records = impl.function()
-            except Exception as exc:  # noqa: BLE001 - a broken hook must not break the rest
+            except Exception as exc:
                 message = f"{provider}: hook {hook_name} raised {type(exc).__name__}: {exc}"
                 self.failures[f"{impl.plugin_name}.{hook_name}"] = message
                 warnings.warn(f"sopta: {message}", RuntimeWarning, stacklevel=2)
