@@ -7,7 +7,8 @@ import pytest
 from pydantic import ValidationError
 
 import sopta
-from sopta import ControlLawOption, FloatArray, OptionContext
+import sopta_plugins.control_laws as control_laws_plugin
+from sopta import ControlLawOption, FloatArray, OptionContext, State
 from sopta.testing import FakeFeatureLearner, FakeWorld
 from sopta_plugins.control_laws import (
     HillClimbing,
@@ -15,6 +16,7 @@ from sopta_plugins.control_laws import (
     TrajectoryFollowing,
     TrajectoryFollowingConfig,
 )
+from sopta_plugins.control_laws._laws import _climb_direction, activation_gradients
 
 AHEAD, BACK, LEFT, RIGHT = 0, 1, 2, 3
 
@@ -213,6 +215,29 @@ def test_hc_honours_a_learners_own_activation() -> None:
         assert [p.tolist() for p in generic.trajectory] == fast_path  # type: ignore[union-attr]
 
 
+def test_numba_and_numpy_gradients_agree() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(50):
+        rows, prototype = rng.random((5, 180)), rng.random(180)
+        reference = activation_gradients(rows, prototype)
+        best, gradient = _climb_direction(rows.copy(), prototype)
+        assert best == int(np.argmax(reference))
+        assert gradient == pytest.approx(float(reference.max()), abs=1e-12)
+
+
+@pytest.mark.parametrize("target", ["current_winner", "start_winner"])
+def test_numba_and_numpy_backends_climb_identically(target: str) -> None:
+    world = FakeWorld(length=10, goal=11)
+    for features in (two_units(world), FakeFeatureLearner.for_world(world, n_units=5)):
+        for start in range(11):
+            paths = []
+            for accelerate in (True, False):
+                ctx = context(world, features, float(start))
+                hc(target=target, accelerate=accelerate).run(ctx, AHEAD)
+                paths.append([p.tolist() for p in ctx.trajectory])  # type: ignore[union-attr]
+            assert paths[0] == paths[1]
+
+
 # -- the paper's options -------------------------------------------------------------------
 def test_tf_then_hc_option_reaches_the_next_distinctive_state() -> None:
     world = FakeWorld(length=10, goal=11)  # no goal in the corridor
@@ -257,3 +282,93 @@ def test_both_laws_are_registered_with_paper_defaults() -> None:
     assert {"trajectory_following", "hill_climbing"} <= set(laws)
     assert TrajectoryFollowingConfig().stop_on_collision is True
     assert HillClimbingConfig().stop_rule == "nonpositive"
+
+
+def test_the_benchmark_runs_and_returns_sane_records() -> None:
+    [bench] = control_laws_plugin.sopta_benchmarks()  # the plugin's own hook
+    assert bench.name == "hill_climbing"
+    [record] = bench.run(True)
+    assert record.unit == "evaluations/s" and record.value > 0
+    assert record.baseline == "numpy reference" and record.baseline_value
+
+
+# -- the real T-maze -----------------------------------------------------------------------
+def laser_world() -> sopta.World:
+    """The laser_maze world with its defaults (the paper's T-maze), through the registry."""
+    registry = sopta.get_registry()
+    if "laser_maze" not in registry.components("world"):
+        pytest.skip("the laser_maze world is not registered")
+    config = registry.get("world", "laser_maze").spec.config_model()
+    world = registry.build("world", config, sopta.BuildContext(seed=0))
+    assert isinstance(world, sopta.World)
+    return world
+
+
+def scan_prototypes(world: sopta.World, n_units: int = 40) -> FakeFeatureLearner:
+    """A feature learner whose prototypes are real scans at random free poses."""
+    rng = np.random.default_rng(0)
+    return FakeFeatureLearner(
+        np.stack([world.place(world.sample_free_pose(rng)) for _ in range(n_units)])
+    )
+
+
+def check_tf_then_hc_from_the_start(world: sopta.World) -> None:
+    features = scan_prototypes(world)
+    observation = world.reset(np.random.default_rng(0))
+    ctx = OptionContext(world, features, 1.0, observation, record=True)
+    ctx.begin_option()
+    tf().run(ctx, AHEAD)
+    assert 1 <= ctx.steps <= 500
+    path = ctx.trajectory
+    assert path is not None and len(path) == ctx.steps + 1
+    # every step but the last kept the start winner; the last found a new one (or collided)
+    winners = [features.winner(world.sensor.sense(pose)) for pose in path[1:]]
+    assert set(winners[:-1]) <= {ctx.start_winner}
+    assert winners[-1] != ctx.start_winner or ctx.collided or ctx.done
+    tf_steps = ctx.steps
+    hc().run(ctx, AHEAD)
+    if not ctx.done:
+        # a local maximum of the final winner's activation over the four primitives
+        here = features.activation(ctx.observation, ctx.winner)
+        for action in range(world.n_actions):
+            assert features.activation(world.peek(action), ctx.winner) <= here
+    assert ctx.steps >= tf_steps
+
+
+def check_an_options_episode_with_sarsa(world: sopta.World) -> None:
+    from sopta_plugins.sarsa_lambda import SarsaLambdaConfig
+
+    features = scan_prototypes(world)
+    options = [
+        ControlLawOption(a, f"tf-{name}-then-hillclimb", [tf(), hc()])
+        for a, name in enumerate(world.action_names)
+    ]
+    learner = sopta.get_registry().build(
+        "learner",
+        SarsaLambdaConfig(),
+        sopta.BuildContext(seed=0, n_states=features.max_units, n_actions=len(options)),
+    )
+    empty = np.zeros(0)
+    ctx = OptionContext(world, features, learner.gamma, world.reset(np.random.default_rng(1)))
+    action = learner.begin_episode(State(ctx.winner, empty))
+    decisions = 0
+    while True:
+        ctx.begin_option()
+        options[action].execute(ctx)
+        assert ctx.steps >= 1
+        decisions += 1
+        state = State(ctx.winner, empty)
+        if ctx.done:
+            learner.end_episode(ctx.reward, ctx.steps, state, terminated=ctx.terminated)
+            break
+        action = learner.step(ctx.reward, ctx.steps, state)
+    assert ctx.episode_steps <= 2000 and decisions < ctx.episode_steps
+    assert np.any(learner.q != 0.0)  # the terminal reward of Eq. 1 reached the table
+
+
+def test_tf_then_hc_on_the_real_tmaze() -> None:
+    check_tf_then_hc_from_the_start(laser_world())
+
+
+def test_an_options_episode_on_the_real_tmaze() -> None:
+    check_an_options_episode_with_sarsa(laser_world())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -10,6 +11,7 @@ import pytest
 from pydantic import ValidationError
 
 import sopta
+import sopta_plugins.sarsa_lambda as sarsa_plugin
 from sopta import BuildContext, State
 from sopta.testing import FakeLearner
 from sopta_plugins.sarsa_lambda import SarsaLambda, SarsaLambdaConfig
@@ -269,6 +271,17 @@ def test_save_load_round_trip_continues_identically(tmp_path: Path, accelerate: 
     np.testing.assert_array_equal(restored.q, original.q)
 
 
+@BACKENDS
+def test_a_pickled_learner_keeps_learning_into_its_own_table(accelerate: bool) -> None:
+    """Runners may send learners to other processes: the table views must survive."""
+    original = build(n_states=6, n_actions=2, seed=3, epsilon=0.2, accelerate=accelerate)
+    _random_run(original, 0, decisions=200)
+    copy = pickle.loads(pickle.dumps(original))
+    assert _random_run(copy, 1, decisions=300) == _random_run(original, 1, decisions=300)
+    np.testing.assert_array_equal(copy.q, original.q)
+    assert copy.q.any()
+
+
 def test_corrupted_or_foreign_files_are_refused(tmp_path: Path) -> None:
     learner = build(n_states=4, n_actions=2)
     learner.begin_episode(s(0))
@@ -341,3 +354,14 @@ def test_misuse_is_reported() -> None:
     learner.begin_episode(s(0))
     with pytest.raises(sopta.SoptaError, match="at least one step"):
         learner.step(0.0, 0, s(1))
+
+
+def test_the_benchmark_runs_and_returns_sane_records() -> None:
+    [bench] = sarsa_plugin.sopta_benchmarks()  # the plugin's own hook
+    assert bench.name == "sarsa"
+    records = bench.run(True)
+    assert len(records) == 2
+    for record in records:
+        assert record.unit == "decisions/s" and record.value > 0
+        assert record.baseline == "numpy reference" and record.baseline_value
+        assert record.ratio == pytest.approx(record.value / record.baseline_value)

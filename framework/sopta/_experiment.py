@@ -503,6 +503,10 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     return 0
 
 
+def _num(value: float | None, spec: str = ".1f") -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
 def format_summary(summary: dict[str, Any]) -> str:
     lines = [f"experiment {summary['experiment']}: wall time {summary['wall_s']:.1f} s"]
     for name, cond in summary["conditions"].items():
@@ -510,18 +514,18 @@ def format_summary(summary: dict[str, Any]) -> str:
         greedy = cond["greedy"]
         reach = greedy["reached_goal"]
         reach_text = f"{100 * reach:.0f}%" if reach is not None else "n/a"
-        dec = greedy["decisions_to_goal"]
-        stp = greedy["steps_to_goal"]
-        lines.append(
-            f"  {name:>12s}: final return {fr['mean']:8.1f} +- {fr['se']:.1f} (95% CI "
-            f"{fr['ci95'][0]:.1f}..{fr['ci95'][1]:.1f}) over {cond['runs']} runs; greedy reaches "
-            f"goal in {reach_text} of runs"
-            + (
-                f", median {dec:.0f} decisions / {stp:.0f} steps"
-                if dec is not None and stp is not None
-                else ""
-            )
+        lo, hi = fr["ci95"]
+        text = (
+            f"  {name:>12s}: final return {_num(fr['mean'])} +- {_num(fr['se'])} "
+            f"(95% CI {_num(lo)}..{_num(hi)}) over {cond['runs']} runs; "
+            f"greedy policy reaches the goal in {reach_text} of runs"
         )
+        if greedy["decisions_to_goal"] is not None:
+            text += (
+                f", median {greedy['decisions_to_goal']:.0f} decisions / "
+                f"{greedy['steps_to_goal']:.0f} steps"
+            )
+        lines.append(text)
     return "\n".join(lines)
 
 

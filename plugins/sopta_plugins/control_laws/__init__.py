@@ -10,7 +10,7 @@ from typing import Literal
 from pydantic import Field
 
 import sopta
-from sopta import BuildContext, ComponentConfig, ComponentSpec
+from sopta import BenchmarkSpec, BuildContext, ComponentConfig, ComponentSpec
 
 from ._laws import HillClimbing, TrajectoryFollowing
 
@@ -48,6 +48,9 @@ class HillClimbingConfig(ComponentConfig):
         description="climb the unit winning at each step, or the unit that won when the "
         "climb started",
     )
+    accelerate: bool = Field(
+        True, description="numba gradient kernel (true) or the numpy reference (false)"
+    )
 
 
 def build_trajectory_following(
@@ -64,6 +67,7 @@ def build_hill_climbing(config: HillClimbingConfig, ctx: BuildContext) -> HillCl
         stop_rule=config.stop_rule,
         tolerance=config.tolerance,
         target=config.target,
+        accelerate=config.accelerate,
     )
 
 
@@ -83,4 +87,17 @@ def sopta_control_laws() -> list[ComponentSpec]:
             config_model=HillClimbingConfig,
             description="climb the winning unit's activation by lookahead on every primitive",
         ),
+    ]
+
+
+@sopta.hookimpl
+def sopta_benchmarks() -> list[BenchmarkSpec]:
+    from ._bench import run_hill_climbing_benchmark
+
+    return [
+        BenchmarkSpec(
+            name="hill_climbing",
+            run=run_hill_climbing_benchmark,
+            description="hill-climbing gradient evaluations/s, numba kernel vs numpy reference",
+        )
     ]

@@ -15,10 +15,11 @@ laws stop as soon as the episode ends.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext
 
-__all__ = ["HillClimbing", "TrajectoryFollowing"]
+__all__ = ["HillClimbing", "TrajectoryFollowing", "activation_gradients"]
 
 
 class TrajectoryFollowing(ControlLaw):
@@ -76,6 +77,11 @@ class HillClimbing(ControlLaw):
       prototype trajectory following just reached), even if another unit wins mid-climb.
 
     Also stops after ``max_steps`` steps or when the episode ends.
+
+    The gradients come from a numba kernel (``accelerate=True``) or the numpy reference
+    :func:`activation_gradients`; the two agree to rounding (the sums of squares are added in
+    a different order), so a different choice is possible only between actions whose
+    gradients tie to ~1e-15.
     """
 
     def __init__(
@@ -84,6 +90,7 @@ class HillClimbing(ControlLaw):
         stop_rule: str = "nonpositive",
         tolerance: float = 0.0,
         target: str = "current_winner",
+        accelerate: bool = True,
     ) -> None:
         if stop_rule not in ("nonpositive", "negative"):
             raise ValueError(f"unknown stop_rule {stop_rule!r}")
@@ -93,6 +100,7 @@ class HillClimbing(ControlLaw):
         self.stop_rule = stop_rule
         self.tolerance = float(tolerance)
         self.target = target
+        self.accelerate = bool(accelerate)
         # strict: converged when every g_a < -tolerance; else when every g_a <= tolerance
         self._strict = stop_rule == "negative"
         self._threshold = -self.tolerance if self._strict else self.tolerance
@@ -112,6 +120,7 @@ class HillClimbing(ControlLaw):
         follow_winner = self.target == "current_winner"
         threshold = self._threshold
         strict = self._strict
+        accelerate = self.accelerate
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
@@ -120,25 +129,53 @@ class HillClimbing(ControlLaw):
                 for a in range(n_actions):
                     buffer[a] = ctx.peek(a)
                 buffer[n_actions] = ctx.observation
-                gradients = _activation_gradients(buffer, features.prototypes[unit])
+                if accelerate:
+                    best, best_gradient = _climb_direction(buffer, features.prototypes[unit])
+                else:
+                    gradients = activation_gradients(buffer, features.prototypes[unit])
+                    best = int(np.argmax(gradients))  # lowest index on ties
+                    best_gradient = float(gradients[best])
             else:
                 here = features.activation(ctx.observation, unit)
                 gradients = np.array(
                     [features.activation(ctx.peek(a), unit) - here for a in range(n_actions)]
                 )
-            best = int(np.argmax(gradients))  # lowest index on ties
-            best_gradient = float(gradients[best])
+                best = int(np.argmax(gradients))
+                best_gradient = float(gradients[best])
             if (best_gradient < threshold) if strict else (best_gradient <= threshold):
                 return
             if not ctx.step(best):
                 return
 
 
-def _activation_gradients(rows: FloatArray, prototype: FloatArray) -> FloatArray:
-    """``g_a = a(x_a) - a(x) = ||x - w|| - ||x_a - w||`` with ``rows = [x_0 .. x_{n-1}, x]``.
+@njit(cache=True)
+def _climb_direction(rows: FloatArray, prototype: FloatArray) -> tuple[int, float]:
+    """The best action and its gradient ``g_a = ||x - w|| - ||x_a - w||`` (lowest index on
+    ties), with ``rows = [x_0 .. x_{n-1}, x]``: one pass, no allocation."""
+    n_actions = rows.shape[0] - 1
+    dim = rows.shape[1]
+    here = 0.0
+    for j in range(dim):
+        diff = rows[n_actions, j] - prototype[j]
+        here += diff * diff
+    here = np.sqrt(here)
+    best = 0
+    best_gradient = -np.inf
+    for a in range(n_actions):
+        total = 0.0
+        for j in range(dim):
+            diff = rows[a, j] - prototype[j]
+            total += diff * diff
+        gradient = here - np.sqrt(total)
+        if gradient > best_gradient:
+            best = a
+            best_gradient = gradient
+    return best, best_gradient
 
-    ``rows`` is scratch: it is overwritten with the differences.
-    """
-    np.subtract(rows, prototype, out=rows)
-    distances = np.sqrt(np.einsum("ij,ij->i", rows, rows))
+
+def activation_gradients(rows: FloatArray, prototype: FloatArray) -> FloatArray:
+    """Numpy reference: ``g_a = a(x_a) - a(x) = ||x - w|| - ||x_a - w||`` for every action,
+    with ``rows = [x_0 .. x_{n-1}, x]``."""
+    diff = rows - prototype
+    distances = np.sqrt(np.einsum("ij,ij->i", diff, diff))
     return distances[-1] - distances[:-1]

@@ -13,7 +13,14 @@ from typing import TYPE_CHECKING, Literal
 from pydantic import Field, model_validator
 
 import sopta
-from sopta import BuildContext, ComponentConfig, ComponentSpec, ConfigError, PluginError
+from sopta import (
+    BenchmarkSpec,
+    BuildContext,
+    ComponentConfig,
+    ComponentSpec,
+    ConfigError,
+    PluginError,
+)
 
 if TYPE_CHECKING:
     from ._learner import QNetLearner
@@ -79,9 +86,11 @@ class QNetConfig(ComponentConfig):
     )
     device: str = Field("cpu", description="torch device, e.g. cpu or cuda")
     num_threads: int | None = Field(
-        None,
+        1,
         ge=1,
-        description="torch.set_num_threads for this process (null: leave torch's default)",
+        description="torch.set_num_threads for this process when the learner is built (null: "
+        "leave torch's setting); small networks are fastest on one thread, and parallel runs "
+        "already use one process per core",
     )
 
     @model_validator(mode="after")
@@ -120,5 +129,18 @@ def sopta_learners() -> list[ComponentSpec]:
             config_model=QNetConfig,
             description="torch Q-network over the activation vector (replay, target network, "
             "SMDP targets)",
+        )
+    ]
+
+
+@sopta.hookimpl
+def sopta_benchmarks() -> list[BenchmarkSpec]:
+    from ._bench import run_qnet_benchmark
+
+    return [
+        BenchmarkSpec(
+            name="qnet",
+            run=run_qnet_benchmark,
+            description="Q-network learner decisions/s (learning and greedy), CPU",
         )
     ]

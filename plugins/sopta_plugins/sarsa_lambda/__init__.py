@@ -11,7 +11,7 @@ from typing import Literal
 from pydantic import Field, model_validator
 
 import sopta
-from sopta import BuildContext, ComponentConfig, ComponentSpec, ConfigError
+from sopta import BenchmarkSpec, BuildContext, ComponentConfig, ComponentSpec, ConfigError
 
 from ._learner import SarsaLambda
 
@@ -101,5 +101,18 @@ def sopta_learners() -> list[ComponentSpec]:
             factory=build_sarsa_lambda,
             config_model=SarsaLambdaConfig,
             description="tabular episodic SARSA(lambda) over options (SMDP), state = winner",
+        )
+    ]
+
+
+@sopta.hookimpl
+def sopta_benchmarks() -> list[BenchmarkSpec]:
+    from ._bench import run_sarsa_benchmark
+
+    return [
+        BenchmarkSpec(
+            name="sarsa",
+            run=run_sarsa_benchmark,
+            description="SMDP SARSA(lambda) decisions/s, numba kernel vs numpy reference",
         )
     ]

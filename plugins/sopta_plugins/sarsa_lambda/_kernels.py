@@ -187,6 +187,16 @@ class SparseTraces:
         self.slot = np.full(size, -1, dtype=np.int64)
         self.n_active = 0
 
+    def __getstate__(self) -> dict[str, object]:
+        # a pickled view would come back as a copy, detached from q: rebuild it instead
+        state = dict(self.__dict__)
+        del state["q_flat"]
+        return state
+
+    def __setstate__(self, state: dict[str, object]) -> None:
+        self.__dict__.update(state)
+        self.q_flat = self.q.reshape(-1)
+
     def clear(self) -> None:
         _clear(self.trace_index, self.slot, self.n_active)
         self.n_active = 0
