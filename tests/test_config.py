@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import fake_plugin
 import pytest
 
+import fake_plugin
 import sopta
 from sopta._config import build_models, load_experiment
 

@@ -3,9 +3,9 @@
 Layout: prototypes are stored as the columns of ``wt`` (shape ``(dim, max_nodes)``), so that
 the squared distance of one input to every unit is accumulated row by row over contiguous
 memory (SIMD across units). For each unit the sum runs over the input dimensions in order
-``j = 0, 1, ..., dim-1`` -- the same order as ``np.cumsum(diff * diff, axis=0)[-1]`` on that layout --
-so the numba kernels and the pure-numpy reference give bit-identical distances, winners and
-prototypes.
+``j = 0, 1, ..., dim-1``, the same order as the reference's
+``np.cumsum(diff * diff, axis=0)[-1]``, so the numba kernels and the pure-numpy reference
+give bit-identical distances, winners and prototypes.
 
 Graph: ``age[i, k]`` is the age of the edge between units i and k, or -1 when there is none
 (symmetric, -1 on the diagonal and outside the live units ``0 .. n-1``).

@@ -301,7 +301,9 @@ class GrowingNeuralGas(sopta.FeatureLearner):
     def _check_input(self, x: Any) -> FloatArray:
         arr = np.ascontiguousarray(x, dtype=np.float64)
         if arr.shape != (self.dim,):
-            raise sopta.SoptaError(f"gng: expected an input of shape ({self.dim},), got {arr.shape}")
+            raise sopta.SoptaError(
+                f"gng: expected an input of shape ({self.dim},), got {arr.shape}"
+            )
         return arr
 
     def _check_samples(self, samples: Any) -> FloatArray:

@@ -21,51 +21,35 @@ _PAD = 1e-6
 
 @dataclass(frozen=True, eq=False)
 class SegmentGrid:
-    """The packed arrays the kernels read.
+    """Which segments pass through which cell.
 
     Attributes:
         cell_start: (nx*ny + 1,) int64; the segments of cell c = j*nx + i are
             ``cell_items[cell_start[c]:cell_start[c+1]]``.
         cell_items: segment indices, int64.
-        gridf: float64 (x0, y0, 1/h, h).
-        gridi: int64 (nx, ny, use_grid).
+        x0, y0: lower-left corner of cell (0, 0); h: cell side in metres.
+        nx, ny: cells along x and y.
     """
 
     cell_start: np.ndarray
     cell_items: np.ndarray
-    gridf: np.ndarray
-    gridi: np.ndarray
+    x0: float
+    y0: float
+    h: float
+    nx: int
+    ny: int
 
     @property
-    def enabled(self) -> bool:
-        return bool(self.gridi[2])
-
-    @property
-    def shape(self) -> tuple[int, int]:
-        return int(self.gridi[0]), int(self.gridi[1])
-
-    @property
-    def cell_size(self) -> float:
-        return float(self.gridf[3])
+    def mean_per_cell(self) -> float:
+        return len(self.cell_items) / (self.nx * self.ny)
 
 
-def segment_table(segments: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rows (px, py, qx, qy, ex, ey) with e = q - p, and |e|^2, as the kernels want them."""
-    seg = np.ascontiguousarray(
-        np.hstack([segments, segments[:, 2:4] - segments[:, 0:2]]), dtype=np.float64
-    )
-    length_sq = np.ascontiguousarray(seg[:, 4] ** 2 + seg[:, 5] ** 2)
-    return seg, length_sq
-
-
-def disabled_grid() -> SegmentGrid:
-    """Placeholder arrays for brute force (the kernels take the same arguments either way)."""
-    return SegmentGrid(
-        cell_start=np.zeros(2, dtype=np.int64),
-        cell_items=np.zeros(1, dtype=np.int64),
-        gridf=np.array([0.0, 0.0, 1.0, 1.0]),
-        gridi=np.array([1, 1, 0], dtype=np.int64),
-    )
+def segment_table(segments: np.ndarray) -> np.ndarray:
+    """Rows (px, py, qx, qy, ex, ey, |e|^2) with e = q - p: the ``walls`` rows of the kernels."""
+    segments = np.asarray(segments, dtype=np.float64)
+    e = segments[:, 2:4] - segments[:, 0:2]
+    length_sq = e[:, 0] * e[:, 0] + e[:, 1] * e[:, 1]
+    return np.ascontiguousarray(np.column_stack([segments, e, length_sq]))
 
 
 def build_grid(
@@ -73,8 +57,8 @@ def build_grid(
 ) -> SegmentGrid:
     """Register every segment (rows px, py, qx, qy) in the cells it touches.
 
-    The default cell size makes the cell count about twice the segment count, which keeps a
-    few segments per non-empty cell; it is never below 5 cm.
+    The default cell side is sqrt(area / n_segments) (about one cell per segment), never below
+    25 cm; in the 1000-segment benchmark hall it was the fastest of the sizes tried.
     """
     lo = np.minimum(segments[:, 0:2], segments[:, 2:4]).min(axis=0)
     hi = np.maximum(segments[:, 0:2], segments[:, 2:4]).max(axis=0)
@@ -82,7 +66,7 @@ def build_grid(
     x0, y0 = lo - margin
     width, height = (hi - lo) + 2 * margin
     if cell_size is None:
-        cell_size = max(0.05, math.sqrt(width * height / (2.0 * len(segments))))
+        cell_size = max(0.25, math.sqrt(width * height / len(segments)))
     cell_size = max(cell_size, math.sqrt(width * height / max_cells))
     nx = max(1, math.ceil(width / cell_size))
     ny = max(1, math.ceil(height / cell_size))
@@ -90,8 +74,8 @@ def build_grid(
     for k, (px, py, qx, qy) in enumerate(segments):
         i0, i1 = _cell_range(min(px, qx), max(px, qx), x0, cell_size, nx)
         j0, j1 = _cell_range(min(py, qy), max(py, qy), y0, cell_size, ny)
-        ii, jj = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
-        ii, jj = ii.ravel(), jj.ravel()
+        cols, rows = np.meshgrid(np.arange(i0, i1 + 1), np.arange(j0, j1 + 1), indexing="ij")
+        ii, jj = cols.ravel(), rows.ravel()
         touch = _segment_touches_boxes(
             px,
             py,
@@ -107,13 +91,15 @@ def build_grid(
     counts = np.array([len(b) for b in buckets], dtype=np.int64)
     cell_start = np.zeros(nx * ny + 1, dtype=np.int64)
     np.cumsum(counts, out=cell_start[1:])
-    items = [k for bucket in buckets for k in bucket]
-    cell_items = np.array(items if items else [0], dtype=np.int64)
+    cell_items = np.array([k for bucket in buckets for k in bucket], dtype=np.int64)
     return SegmentGrid(
         cell_start=cell_start,
         cell_items=cell_items,
-        gridf=np.array([x0, y0, 1.0 / cell_size, cell_size]),
-        gridi=np.array([nx, ny, 1], dtype=np.int64),
+        x0=float(x0),
+        y0=float(y0),
+        h=float(cell_size),
+        nx=int(nx),
+        ny=int(ny),
     )
 
 

@@ -15,7 +15,9 @@ give them. The free space is ``boundary - union(obstacles)``; every polygon is c
 shapely and an invalid one is refused naming the file, the polygon and shapely's reason.
 
 The walls handed to the ray caster are the edges of every ring of the free space, as rows
-``(px, py, qx, qy)``; consecutive exactly collinear edges are merged (fewer segments, same walls).
+``(px, py, qx, qy)``, oriented so that the free space lies on the left of p -> q (outer rings
+counter-clockwise, holes clockwise); consecutive exactly collinear edges are merged (fewer
+segments, same walls).
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ import shapely
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 from shapely.geometry import MultiPolygon, Point, Polygon
+from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
 
 import sopta
@@ -128,7 +131,9 @@ class MapGeometry:
         """Raise SoptaError unless a disc of ``radius`` at (x, y) fits in the free space."""
         clearance = self.clearance(x, y)
         if clearance < 0:
-            raise sopta.SoptaError(f"{self.source}: {what} ({x:g}, {y:g}) is outside the free space")
+            raise sopta.SoptaError(
+                f"{self.source}: {what} ({x:g}, {y:g}) is outside the free space"
+            )
         if clearance < radius:
             raise sopta.SoptaError(
                 f"{self.source}: {what} ({x:g}, {y:g}) is {clearance:.3f} m from a wall, closer "
@@ -192,8 +197,12 @@ def load_map(spec: str | Path, config_dir: Path | None = None) -> MapGeometry:
     goal = np.array([data.goal.x, data.goal.y]) if data.goal is not None else None
     if data.wkt is not None:
         if data.boundary is not None or data.obstacles:
-            raise sopta.SoptaError(f"{source}: give either 'wkt' or 'boundary'/'obstacles', not both")
-        return _from_wkt(data.wkt, source, name=name, description=data.description, start=start, goal=goal)
+            raise sopta.SoptaError(
+                f"{source}: give either 'wkt' or 'boundary'/'obstacles', not both"
+            )
+        return _from_wkt(
+            data.wkt, source, name=name, description=data.description, start=start, goal=goal
+        )
     if data.boundary is None:
         raise sopta.SoptaError(f"{source}: a map needs 'boundary' (a polygon) or 'wkt'")
     return map_from_polygons(
@@ -251,7 +260,9 @@ def _from_wkt(
         if not part.is_valid:
             raise sopta.SoptaError(f"{source}: {what} is not valid: {explain_validity(part)}")
     if not geometry.is_valid:
-        raise sopta.SoptaError(f"{source}: the free space is not valid: {explain_validity(geometry)}")
+        raise sopta.SoptaError(
+            f"{source}: the free space is not valid: {explain_validity(geometry)}"
+        )
     return _finish(geometry, source, name=name, description=description, start=start, goal=goal)
 
 
@@ -273,7 +284,9 @@ def _polygon(vertices: Any, source: str, what: str) -> Polygon:
             raise sopta.SoptaError(f"{source}: {what} needs at least 3 distinct vertices")
         polygon = Polygon(coords)
     if not polygon.is_valid:
-        raise sopta.SoptaError(f"{source}: {what} is not a valid polygon: {explain_validity(polygon)}")
+        raise sopta.SoptaError(
+            f"{source}: {what} is not a valid polygon: {explain_validity(polygon)}"
+        )
     if polygon.area <= 0:
         raise sopta.SoptaError(f"{source}: {what} has zero area")
     return polygon
@@ -290,7 +303,11 @@ def _finish(
 ) -> MapGeometry:
     if isinstance(free, shapely.GeometryCollection) and not isinstance(free, MultiPolygon):
         polygons = [g for g in free.geoms if isinstance(g, Polygon) and g.area > 0]
-        free = MultiPolygon(polygons) if len(polygons) > 1 else (polygons[0] if polygons else Polygon())
+        free = (
+            MultiPolygon(polygons)
+            if len(polygons) > 1
+            else (polygons[0] if polygons else Polygon())
+        )
     if not isinstance(free, (Polygon, MultiPolygon)) or free.is_empty or free.area <= 0:
         raise sopta.SoptaError(f"{source}: the obstacles leave no free space")
     if not free.is_valid:
@@ -308,8 +325,12 @@ def _finish(
 
 
 def wall_segments(free: Polygon | MultiPolygon) -> np.ndarray:
-    """Edges of every ring of ``free`` as rows (px, py, qx, qy), collinear runs merged."""
-    parts = list(free.geoms) if isinstance(free, MultiPolygon) else [free]
+    """Edges of every ring of ``free`` as rows (px, py, qx, qy), free space on their left,
+    collinear runs merged."""
+    parts = [
+        orient(part, sign=1.0)
+        for part in (free.geoms if isinstance(free, MultiPolygon) else [free])
+    ]
     rows: list[np.ndarray] = []
     for part in parts:
         for ring in [part.exterior, *part.interiors]:

@@ -18,7 +18,9 @@ def regular_polygon(cx: float, cy: float, radius: float, sides: int, phase: floa
     return Polygon(np.column_stack([cx + radius * np.cos(angles), cy + radius * np.sin(angles)]))
 
 
-def pillar_hall(rows: int, cols: int, *, spacing: float = 2.5, radius: float = 0.3, sides: int = 8) -> MapGeometry:
+def pillar_hall(
+    rows: int, cols: int, *, spacing: float = 2.5, radius: float = 0.3, sides: int = 8
+) -> MapGeometry:
     """A rectangular hall with ``rows x cols`` regular-polygon pillars on a square lattice.
 
     It has ``4 + rows * cols * sides`` wall segments: 3 x 4 octagons give 100, 9 x 14 give 1012.
@@ -60,7 +62,10 @@ def random_polygon_map(
         tries += 1
         cx, cy = rng.uniform(0.2 * size, 0.8 * size, 2)
         shape = regular_polygon(
-            float(cx), float(cy), float(rng.uniform(0.2, 0.8)), int(rng.integers(3, 8)),
+            float(cx),
+            float(cy),
+            float(rng.uniform(0.2, 0.8)),
+            int(rng.integers(3, 8)),
             phase=float(rng.uniform(0, 2 * math.pi)),
         )
         if room.buffer(-0.3).contains(shape) and all(shape.distance(o) > 0.3 for o in obstacles):

@@ -16,8 +16,9 @@ One training step for input x at step t (Kohonen 1995), with f = min(t, T) / T::
 
 Two interchangeable backends: numba (one compiled loop over the batch) and the numpy reference
 (array operations, one Python iteration per sample). They compute the same expressions in the
-same order; only ``exp`` and ``pow`` come from different libraries (libm vs numpy's SIMD code),
-so prototypes agree to rounding and winners agree exactly (tests check both).
+same order; only the neighbourhood's ``exp`` comes from different code (libm in numba, numpy's
+vectorised ``exp`` in the reference), so prototypes agree to rounding and winners agree
+exactly (tests check both).
 """
 
 from __future__ import annotations
