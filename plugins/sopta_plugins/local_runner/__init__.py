@@ -149,6 +149,13 @@ def _thread_env(threads: int) -> Iterator[None]:
                 os.environ[name] = value
 
 
+_WORKER_DIED = (
+    "a worker process died unexpectedly (killed, out of memory, or crashed in native code); "
+    "no traceback is available. If the jobs are started from a script, its top-level code "
+    "must be under 'if __name__ == \"__main__\":' (spawned workers import the script)"
+)
+
+
 # -- the runner -----------------------------------------------------------------------------
 class LocalRunner(sopta.Runner):
     """Runs jobs serially (one worker) or in a pool of spawned worker processes.
@@ -230,7 +237,10 @@ class LocalRunner(sopta.Runner):
             # workers are spawned on demand by submit: they inherit the thread limits
             with _thread_env(self.threads_per_worker):
                 for index, item in enumerate(items):
-                    futures[pool.submit(_call_job, fn, item)] = index
+                    try:
+                        futures[pool.submit(_call_job, fn, item)] = index
+                    except BrokenProcessPool:  # a job already submitted killed its worker
+                        raise sopta.SoptaError(f"while submitting jobs: {_WORKER_DIED}") from None
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
@@ -239,10 +249,8 @@ class LocalRunner(sopta.Runner):
                     result = self._result_of(future, index, total)
                     on_result(index, result)
         except BaseException:
-            # the first error (a job's, on_result's or Ctrl-C) stops everything: cancel what is
-            # queued and terminate what runs, rather than waiting for long jobs to finish
-            for future in futures:
-                future.cancel()
+            # the first error (a job's, on_result's or Ctrl-C) stops everything: terminate what
+            # runs rather than waiting for long jobs to finish (queued jobs fail with the pool)
             self._terminate_pool()
             raise
 
@@ -251,12 +259,7 @@ class LocalRunner(sopta.Runner):
         try:
             result = future.result()
         except BrokenProcessPool:
-            raise sopta.SoptaError(
-                f"job {index} of {total}: a worker process died unexpectedly (killed, out of "
-                "memory, or crashed in native code); no traceback is available. If the jobs "
-                "are started from a script, its top-level code must be under "
-                "'if __name__ == \"__main__\":' (spawned workers import the script)"
-            ) from None
+            raise sopta.SoptaError(f"job {index} of {total}: {_WORKER_DIED}") from None
         except Exception as exc:  # e.g. the job's result could not be pickled
             raise sopta.SoptaError(
                 f"job {index} of {total} ran but its result could not be returned: "
@@ -280,6 +283,11 @@ class LocalRunner(sopta.Runner):
             for process in processes.values():
                 if process.is_alive():
                     process.terminate()
+            # Let the executor's manager thread fail the pending futures before anything is
+            # cancelled: on Python 3.11 it raises InvalidStateError on a cancelled future.
+            manager = getattr(pool, "_executor_manager_thread", None)
+            if manager is not None:
+                manager.join(timeout=30)
         pool.shutdown(wait=True, cancel_futures=True)
 
     def close(self) -> None:
