@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, TypeVar
+from typing import TYPE_CHECKING, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,9 +60,11 @@ class BuildContext:
     n_features: int | None = None
 
 
-@dataclass(frozen=True, slots=True)
-class Step:
+class Step(NamedTuple):
     """The outcome of one primitive action in a World with a task.
+
+    A NamedTuple rather than a dataclass: it is built once per primitive step, and a tuple is
+    about four times cheaper to create (it is just as immutable).
 
     Attributes:
         observation: the sensation after the action (a fresh array the caller may keep).
