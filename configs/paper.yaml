@@ -36,10 +36,22 @@ agent:
       - {type: hill_climbing}
   learner:
     type: sarsa_lambda
-    alpha: 0.1
+    # Exploration decides the options condition. With the probe's fixed epsilon 0.05 and
+    # alpha 0.1 the options agent practically never reached the goal (0 of 1800 training
+    # episodes; `sopta run configs/paper.yaml runs=6 episodes=300 agent.learner.alpha=0.1
+    # agent.learner.epsilon=0.05 agent.learner.epsilon_decay=1.0 agent.learner.epsilon_min=0`):
+    # every tried option has a positive return (Eq. 1), so the greedy policy settles into
+    # self-loop options at the T junction (truncation reward ~400) and the right turn (3-4
+    # tf-right options in a row) is never explored. An annealed epsilon (1.0 -> 0.02, x0.97
+    # per episode, a GLIE schedule, Sutton & Barto 5.4) explores the option graph first, and
+    # alpha 0.3 backs up the rare goal episodes faster. It is still not robust across seeds:
+    # see docs/reproduction.md.
+    alpha: 0.3
     gamma: 1.0
     lam: 0.9
-    epsilon: 0.05
+    epsilon: 1.0
+    epsilon_decay: 0.97
+    epsilon_min: 0.02
     traces: replacing
 conditions:
   primitive:
