@@ -367,9 +367,10 @@ def draw_figures(
                 title=f"{features.n_units} learned prototypes (run 0)",
             )
             written.append(path)
-        greedy_file = store.run_dir(condition, 0) / "greedy.json"
-        if greedy_file.is_file():
+        greedy_file = _greedy_to_draw(store, condition)
+        if greedy_file is not None:
             greedy = read_json(greedy_file)
+            run_label = greedy_file.parent.name
             trajectory = np.array(greedy["trajectory"])
             markers = np.array(greedy["option_starts"])
             path = figures / f"figure5_{condition}.png"
@@ -379,13 +380,30 @@ def draw_figures(
                     path,
                     trajectory=trajectory,
                     markers=markers,
-                    title=f"{condition}: greedy episode, {greedy['decisions']} decisions, "
-                    f"{greedy['steps']} steps, {outcome}",
+                    title=f"{condition} ({run_label}): greedy episode, {greedy['decisions']} "
+                    f"decisions, {greedy['steps']} steps, {outcome}",
                 )
                 written.append(path)
             except NotImplementedError:
                 pass
     return written
+
+
+def _greedy_to_draw(store: ResultsStore, condition: str) -> Path | None:
+    """Figure 5 shows a greedy episode that reached the goal, as the paper does: among the runs
+    whose greedy episode reached it, the one with the median number of decisions (the figure
+    summary.json reports; lower index on ties). Run 0's episode when none did. The title
+    names the run."""
+    files = sorted(
+        (store.root / "conditions" / condition).glob("run-*/greedy.json"),
+        key=lambda p: int(p.parent.name.split("-")[1]),
+    )
+    reached = [(read_json(p)["decisions"], i, p) for i, p in enumerate(files)]
+    reached = [item for item in reached if read_json(item[2]).get("reached_goal")]
+    if reached:
+        reached.sort()
+        return reached[(len(reached) - 1) // 2][2]
+    return files[0] if files else None
 
 
 # -- progress --------------------------------------------------------------------------------
