@@ -24,6 +24,7 @@ from ._interfaces import (
     World,
 )
 from ._options import ControlLawOption, OptionContext, PrimitiveOption
+from ._prototype_kernels import squared_distances, two_smallest
 from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec
 from ._registry import ENTRY_POINT_GROUP, Registry, get_registry
 from ._state_io import atomic_write_bytes, load_state, save_state
@@ -65,4 +66,6 @@ __all__ = [
     "measure_rate",
     "ratio_record",
     "save_state",
+    "squared_distances",
+    "two_smallest",
 ]

@@ -27,6 +27,8 @@ import numpy as np
 from numba import njit
 
 from sopta import FloatArray, IntArray
+from sopta import squared_distances as _squared_distances
+from sopta import two_smallest as _argmin2
 
 __all__ = [
     "NOT_FINITE",
@@ -67,48 +69,6 @@ def schedule(v0: float, v1: float, t: int, total: int, exponential: bool) -> flo
 # numba backend
 # --------------------------------------------------------------------------------------------
 @njit(cache=True)
-def _squared_distances(wt: FloatArray, n: int, x: FloatArray, out: FloatArray) -> None:
-    """``out[i] = sum_j (wt[j, i] - x[j])^2`` for i < n, summed over j in order (eight input
-    rows per pass over the units, so the accumulator is loaded and stored once per eight)."""
-    dim = wt.shape[0]
-    for i in range(n):
-        out[i] = 0.0
-    j = 0
-    while j + 8 <= dim:
-        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
-        x4, x5, x6, x7 = x[j + 4], x[j + 5], x[j + 6], x[j + 7]
-        r0, r1, r2, r3 = wt[j], wt[j + 1], wt[j + 2], wt[j + 3]
-        r4, r5, r6, r7 = wt[j + 4], wt[j + 5], wt[j + 6], wt[j + 7]
-        for i in range(n):
-            a = out[i]
-            d = r0[i] - x0
-            a += d * d
-            d = r1[i] - x1
-            a += d * d
-            d = r2[i] - x2
-            a += d * d
-            d = r3[i] - x3
-            a += d * d
-            d = r4[i] - x4
-            a += d * d
-            d = r5[i] - x5
-            a += d * d
-            d = r6[i] - x6
-            a += d * d
-            d = r7[i] - x7
-            a += d * d
-            out[i] = a
-        j += 8
-    while j < dim:
-        xj = x[j]
-        row = wt[j]
-        for i in range(n):
-            d = row[i] - xj
-            out[i] += d * d
-        j += 1
-
-
-@njit(cache=True)
 def _argmin(dist: FloatArray, n: int) -> int:
     best = 0
     value = dist[0]
@@ -117,29 +77,6 @@ def _argmin(dist: FloatArray, n: int) -> int:
             value = dist[i]
             best = i
     return best
-
-
-@njit(cache=True)
-def _argmin2(dist: FloatArray, n: int) -> tuple[int, int]:
-    """Smallest and second-smallest of ``dist[:n]`` (first index on ties); (-1, -1) when the
-    smallest is not finite."""
-    s1 = 0
-    s2 = -1
-    b1 = dist[0]
-    b2 = np.inf
-    for i in range(1, n):
-        v = dist[i]
-        if v < b1:
-            b2 = b1
-            s2 = s1
-            b1 = v
-            s1 = i
-        elif v < b2 or s2 < 0:
-            b2 = v
-            s2 = i
-    if not b1 < np.inf:
-        return -1, -1
-    return s1, s2
 
 
 @njit(cache=True)

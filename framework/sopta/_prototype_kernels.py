@@ -1,0 +1,84 @@
+"""Compiled helpers for feature learners: distances from one input to many prototypes.
+
+Public (``sopta.squared_distances``, ``sopta.two_smallest``) so that every feature-learner
+plugin shares one winner search instead of carrying its own copy. Prototypes are stored
+transposed, ``wt[j, i]`` = component j of unit i, so the inner loop runs over units in memory
+order and vectorises.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._interfaces import FloatArray
+
+__all__ = ["squared_distances", "two_smallest"]
+
+
+@njit(cache=True)
+def squared_distances(wt: FloatArray, n: int, x: FloatArray, out: FloatArray) -> None:
+    """``out[i] = sum_j (wt[j, i] - x[j])^2`` for i < n, summed over j in order.
+
+    Eight input rows per pass over the units, accumulating in the same order, so that the
+    accumulator is loaded and stored once per eight rows instead of once per row.
+    """
+    dim = wt.shape[0]
+    for i in range(n):
+        out[i] = 0.0
+    j = 0
+    while j + 8 <= dim:
+        x0, x1, x2, x3 = x[j], x[j + 1], x[j + 2], x[j + 3]
+        x4, x5, x6, x7 = x[j + 4], x[j + 5], x[j + 6], x[j + 7]
+        r0, r1, r2, r3 = wt[j], wt[j + 1], wt[j + 2], wt[j + 3]
+        r4, r5, r6, r7 = wt[j + 4], wt[j + 5], wt[j + 6], wt[j + 7]
+        for i in range(n):
+            a = out[i]
+            d = r0[i] - x0
+            a += d * d
+            d = r1[i] - x1
+            a += d * d
+            d = r2[i] - x2
+            a += d * d
+            d = r3[i] - x3
+            a += d * d
+            d = r4[i] - x4
+            a += d * d
+            d = r5[i] - x5
+            a += d * d
+            d = r6[i] - x6
+            a += d * d
+            d = r7[i] - x7
+            a += d * d
+            out[i] = a
+        j += 8
+    while j < dim:
+        xj = x[j]
+        row = wt[j]
+        for i in range(n):
+            d = row[i] - xj
+            out[i] += d * d
+        j += 1
+
+
+@njit(cache=True)
+def two_smallest(dist: FloatArray, n: int) -> tuple[int, int]:
+    """Indices of the smallest and second-smallest of ``dist[:n]`` (first index on ties);
+    -1 for the first when the smallest is not finite (NaN or inf input)."""
+    s1 = 0
+    s2 = -1
+    b1 = dist[0]
+    b2 = np.inf
+    for i in range(1, n):
+        v = dist[i]
+        if v < b1:
+            b2 = b1
+            s2 = s1
+            b1 = v
+            s1 = i
+        elif v < b2 or s2 < 0:
+            b2 = v
+            s2 = i
+    if not b1 < np.inf:
+        return -1, -1
+    return s1, s2
