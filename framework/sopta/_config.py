@@ -37,7 +37,6 @@ __all__ = [
     "load_experiment",
 ]
 
-_RESERVED_TOP = ("extends",)
 
 
 class _Strict(BaseModel):

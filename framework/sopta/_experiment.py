@@ -259,7 +259,7 @@ def run_experiment(
         store, experiment.name, list(agents), config.runs, config.evaluation.final_window, wall
     )
     write_json(out / "summary.json", summary)
-    draw_figures(store, registry, experiment)
+    draw_figures(store, registry)
     return summary
 
 
@@ -318,10 +318,8 @@ def _returns_matrix(store: ResultsStore, condition: str) -> np.ndarray:
     return np.stack([r[:length] for r in rows])
 
 
-def draw_figures(
-    store: ResultsStore, registry: Registry, experiment: ResolvedExperiment | None
-) -> list[Path]:
-    """Figures 3, 4 and 5 into DIR/figures; returns the files written."""
+def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
+    """Figures 3, 4 and 5 into DIR/figures, from the store alone; returns the files written."""
     from ._figures import plot_learning_curves, plot_prototypes
 
     meta = read_json(store.experiment_file)
@@ -557,7 +555,7 @@ def plot_cli(target: Sequence[str], out: Path | None) -> int:
         if not store.is_experiment():
             raise SoptaError(f"{item}: not a sopta results directory (no experiment.json)")
         plugins = read_json(store.experiment_file)["config"].get("plugins")
-        for path in draw_figures(store, get_registry(plugins), None):
+        for path in draw_figures(store, get_registry(plugins)):
             print(path)
     return 0
 
