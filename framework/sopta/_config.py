@@ -38,7 +38,6 @@ __all__ = [
 ]
 
 
-
 class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
