@@ -24,7 +24,17 @@ from ._interfaces import (
     World,
 )
 from ._options import ControlLawOption, OptionContext, PrimitiveOption
-from ._prototype_kernels import squared_distances, two_smallest
+from ._prototype_kernels import (
+    WINNER_NO_UNITS,
+    WINNER_NOT_FINITE,
+    WINNER_WRONG_LENGTH,
+    nearest_two,
+    nearest_unit,
+    nearest_units,
+    smallest,
+    squared_distances,
+    two_smallest,
+)
 from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec
 from ._registry import ENTRY_POINT_GROUP, Registry, get_registry
 from ._state_io import atomic_write_bytes, load_state, save_state
@@ -32,6 +42,9 @@ from ._version import __version__
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "WINNER_NOT_FINITE",
+    "WINNER_NO_UNITS",
+    "WINNER_WRONG_LENGTH",
     "BenchRecord",
     "BenchmarkSpec",
     "BuildContext",
@@ -64,8 +77,12 @@ __all__ = [
     "hookspec",
     "load_state",
     "measure_rate",
+    "nearest_two",
+    "nearest_unit",
+    "nearest_units",
     "ratio_record",
     "save_state",
+    "smallest",
     "squared_distances",
     "two_smallest",
 ]

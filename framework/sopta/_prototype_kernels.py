@@ -1,7 +1,7 @@
 """Compiled helpers for feature learners: distances from one input to many prototypes.
 
-Public (``sopta.squared_distances``, ``sopta.two_smallest``) so that every feature-learner
-plugin shares one winner search instead of carrying its own copy. Prototypes are stored
+Public (``sopta.nearest_unit`` and friends) so that every feature-learner plugin shares one
+winner search instead of carrying its own copy. Prototypes are stored
 transposed, ``wt[j, i]`` = component j of unit i, so the inner loop runs over units in memory
 order and vectorises.
 """
@@ -11,9 +11,19 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._interfaces import FloatArray
+from ._interfaces import FloatArray, IntArray
 
-__all__ = ["squared_distances", "two_smallest"]
+__all__ = [
+    "WINNER_NOT_FINITE",
+    "WINNER_NO_UNITS",
+    "WINNER_WRONG_LENGTH",
+    "nearest_two",
+    "nearest_unit",
+    "nearest_units",
+    "smallest",
+    "squared_distances",
+    "two_smallest",
+]
 
 
 @njit(cache=True)
@@ -82,3 +92,56 @@ def two_smallest(dist: FloatArray, n: int) -> tuple[int, int]:
     if not b1 < np.inf:
         return -1, -1
     return s1, s2
+
+
+#: what ``nearest_unit`` returns instead of an index when it cannot answer
+WINNER_NOT_FINITE = -1
+WINNER_WRONG_LENGTH = -2
+WINNER_NO_UNITS = -3
+
+
+@njit(cache=True)
+def smallest(dist: FloatArray, n: int) -> int:
+    """Index of the smallest of ``dist[:n]`` (first index on ties)."""
+    best = 0
+    value = dist[0]
+    for i in range(1, n):
+        if dist[i] < value:
+            value = dist[i]
+            best = i
+    return best
+
+
+@njit(cache=True)
+def nearest_unit(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> int:
+    """Index of the prototype nearest to ``x``; WINNER_WRONG_LENGTH (x is not of length dim),
+    WINNER_NO_UNITS or WINNER_NOT_FINITE instead when it cannot answer. The checks are made
+    here so that the Python caller, called once per primitive step, stays thin."""
+    if x.shape[0] != wt.shape[0]:
+        return WINNER_WRONG_LENGTH
+    if n < 1:
+        return WINNER_NO_UNITS
+    squared_distances(wt, n, x, scratch)
+    best = smallest(scratch, n)
+    if not scratch[best] < np.inf:
+        return WINNER_NOT_FINITE
+    return best
+
+
+@njit(cache=True)
+def nearest_two(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> tuple[int, int]:
+    """Nearest and second-nearest prototype (-1, -1 when the input is not finite)."""
+    squared_distances(wt, n, x, scratch)
+    return two_smallest(scratch, n)
+
+
+@njit(cache=True)
+def nearest_units(wt: FloatArray, n: int, samples: FloatArray, min_d2: FloatArray) -> IntArray:
+    """Nearest prototype of every row of ``samples``; ``min_d2`` receives its squared distance."""
+    out = np.empty(samples.shape[0], dtype=np.int64)
+    scratch = np.empty(n)
+    for k in range(samples.shape[0]):
+        squared_distances(wt, n, samples[k], scratch)
+        out[k] = smallest(scratch, n)
+        min_d2[k] = scratch[out[k]]
+    return out

@@ -42,7 +42,10 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sopta import FloatArray, IntArray
+from sopta import WINNER_NO_UNITS, WINNER_NOT_FINITE, WINNER_WRONG_LENGTH, FloatArray, IntArray
+from sopta import nearest_two as two_winners_numba
+from sopta import nearest_unit as winner_numba
+from sopta import nearest_units as winners_numba
 from sopta import squared_distances as _squared_distances
 from sopta import two_smallest as _argmin2
 
@@ -60,6 +63,11 @@ __all__ = [
     "winners_numpy",
 ]
 
+#: what winner_numba returns instead of an index when it cannot answer (the core's codes)
+NOT_FINITE = WINNER_NOT_FINITE
+WRONG_LENGTH = WINNER_WRONG_LENGTH
+NO_UNITS = WINNER_NO_UNITS
+
 # counters[0] = live units n, counters[1] = adaptation steps (for the insertion interval)
 N_UNITS = 0
 STEPS = 1
@@ -68,59 +76,6 @@ STEPS = 1
 # --------------------------------------------------------------------------------------------
 # numba backend
 # --------------------------------------------------------------------------------------------
-#: winner_numba's error codes
-NOT_FINITE = -1
-WRONG_LENGTH = -2
-NO_UNITS = -3
-
-
-@njit(cache=True)
-def winner_numba(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> int:
-    """Index of the nearest unit; NOT_FINITE, WRONG_LENGTH (x is not of length dim) or
-    NO_UNITS instead when it cannot answer (checked here to keep the caller's overhead low)."""
-    if x.shape[0] != wt.shape[0]:
-        return WRONG_LENGTH
-    if n < 1:
-        return NO_UNITS
-    _squared_distances(wt, n, x, scratch)
-    best = 0
-    value = scratch[0]
-    for i in range(1, n):
-        if scratch[i] < value:
-            value = scratch[i]
-            best = i
-    if not value < np.inf:
-        return NOT_FINITE
-    return best
-
-
-@njit(cache=True)
-def two_winners_numba(
-    wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray
-) -> tuple[int, int]:
-    """Nearest and second-nearest unit (-1, -1 when the input is not finite)."""
-    _squared_distances(wt, n, x, scratch)
-    return _argmin2(scratch, n)
-
-
-@njit(cache=True)
-def winners_numba(wt: FloatArray, n: int, samples: FloatArray, min_d2: FloatArray) -> IntArray:
-    """Winner of every row of ``samples``; ``min_d2`` receives the winner's squared distance."""
-    out = np.empty(samples.shape[0], dtype=np.int64)
-    scratch = np.empty(n)
-    for k in range(samples.shape[0]):
-        _squared_distances(wt, n, samples[k], scratch)
-        best = 0
-        value = scratch[0]
-        for i in range(1, n):
-            if scratch[i] < value:
-                value = scratch[i]
-                best = i
-        out[k] = best
-        min_d2[k] = value
-    return out
-
-
 @njit(cache=True)
 def activations_numba(wt: FloatArray, n: int, x: FloatArray) -> FloatArray:
     """``-||x - w_i||`` for every unit."""

@@ -26,7 +26,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sopta import FloatArray, IntArray
+from sopta import WINNER_NO_UNITS, WINNER_NOT_FINITE, WINNER_WRONG_LENGTH, FloatArray, IntArray
+from sopta import nearest_two as two_winners_numba
+from sopta import nearest_unit as winner_numba
+from sopta import nearest_units as winners_numba
+from sopta import smallest as _argmin
 from sopta import squared_distances as _squared_distances
 from sopta import two_smallest as _argmin2
 
@@ -50,10 +54,10 @@ __all__ = [
     "winners_numpy",
 ]
 
-#: winner_numba's error codes
-NOT_FINITE = -1
-WRONG_LENGTH = -2
-NO_UNITS = -3
+#: what winner_numba returns instead of an index when it cannot answer (the core's codes)
+NOT_FINITE = WINNER_NOT_FINITE
+WRONG_LENGTH = WINNER_WRONG_LENGTH
+NO_UNITS = WINNER_NO_UNITS
 
 
 @njit(cache=True)
@@ -68,52 +72,6 @@ def schedule(v0: float, v1: float, t: int, total: int, exponential: bool) -> flo
 # --------------------------------------------------------------------------------------------
 # numba backend
 # --------------------------------------------------------------------------------------------
-@njit(cache=True)
-def _argmin(dist: FloatArray, n: int) -> int:
-    best = 0
-    value = dist[0]
-    for i in range(1, n):
-        if dist[i] < value:
-            value = dist[i]
-            best = i
-    return best
-
-
-@njit(cache=True)
-def winner_numba(wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray) -> int:
-    """Index of the nearest unit; NOT_FINITE, WRONG_LENGTH or NO_UNITS when it cannot answer
-    (checked here to keep the caller's per-call overhead low)."""
-    if x.shape[0] != wt.shape[0]:
-        return WRONG_LENGTH
-    if n < 1:
-        return NO_UNITS
-    _squared_distances(wt, n, x, scratch)
-    best = _argmin(scratch, n)
-    if not scratch[best] < np.inf:
-        return NOT_FINITE
-    return best
-
-
-@njit(cache=True)
-def two_winners_numba(
-    wt: FloatArray, n: int, x: FloatArray, scratch: FloatArray
-) -> tuple[int, int]:
-    _squared_distances(wt, n, x, scratch)
-    return _argmin2(scratch, n)
-
-
-@njit(cache=True)
-def winners_numba(wt: FloatArray, n: int, samples: FloatArray, min_d2: FloatArray) -> IntArray:
-    """Winner of every row; ``min_d2`` receives each winner's squared distance."""
-    out = np.empty(samples.shape[0], dtype=np.int64)
-    scratch = np.empty(n)
-    for k in range(samples.shape[0]):
-        _squared_distances(wt, n, samples[k], scratch)
-        out[k] = _argmin(scratch, n)
-        min_d2[k] = scratch[out[k]]
-    return out
-
-
 @njit(cache=True)
 def activations_numba(wt: FloatArray, n: int, x: FloatArray) -> FloatArray:
     """``-||x - w_i||`` for every unit."""
