@@ -23,6 +23,7 @@ from ._interfaces import (
     Step,
     World,
 )
+from ._jobs import THREAD_ENV_VARS, JobFailure, available_cores, limit_threads, run_job
 from ._options import ControlLawOption, OptionContext, PrimitiveOption
 from ._prototype_kernels import (
     WINNER_NO_UNITS,
@@ -42,6 +43,7 @@ from ._version import __version__
 
 __all__ = [
     "ENTRY_POINT_GROUP",
+    "THREAD_ENV_VARS",
     "WINNER_NOT_FINITE",
     "WINNER_NO_UNITS",
     "WINNER_WRONG_LENGTH",
@@ -58,6 +60,7 @@ __all__ = [
     "FeatureLearner",
     "FloatArray",
     "IntArray",
+    "JobFailure",
     "Learner",
     "Option",
     "OptionContext",
@@ -72,15 +75,18 @@ __all__ = [
     "World",
     "__version__",
     "atomic_write_bytes",
+    "available_cores",
     "get_registry",
     "hookimpl",
     "hookspec",
+    "limit_threads",
     "load_state",
     "measure_rate",
     "nearest_two",
     "nearest_unit",
     "nearest_units",
     "ratio_record",
+    "run_job",
     "save_state",
     "smallest",
     "squared_distances",

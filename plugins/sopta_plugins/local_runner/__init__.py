@@ -21,33 +21,21 @@ import multiprocessing
 import os
 import pickle
 import signal
-import sys
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
-from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
 from pydantic import Field
 
 import sopta
+from sopta import available_cores
 
 __all__ = ["LocalRunner", "LocalRunnerConfig", "available_cores"]
 
 T = TypeVar("T")
 R = TypeVar("R")
-
-#: environment variables that size the thread pools of BLAS/OpenMP libraries, numba and torch
-THREAD_ENV_VARS = (
-    "OMP_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "BLIS_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "NUMBA_NUM_THREADS",
-)
 
 
 class LocalRunnerConfig(sopta.ComponentConfig):
@@ -73,45 +61,11 @@ class LocalRunnerConfig(sopta.ComponentConfig):
     )
 
 
-def available_cores() -> int:
-    """Cores this process may run on (its CPU affinity where the OS reports it)."""
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
-
-
 # -- what runs in a worker ------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class _JobFailure:
-    """A job's exception, flattened to text in the worker (exceptions may not unpickle)."""
-
-    error: str
-    traceback: str
-
-
 def _init_worker(threads: int) -> None:
     """Pool initializer: the parent handles Ctrl-C; cap torch threads if torch is loaded."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    for name in THREAD_ENV_VARS:  # for libraries imported later by the job
-        os.environ[name] = str(threads)
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(threads)
-
-
-def _call_job(fn: Callable[[Any], Any], item: Any) -> Any:
-    """Run one job; an exception comes back as a :class:`_JobFailure` with its traceback."""
-    try:
-        return fn(item)
-    except Exception as exc:  # reported to the parent with its traceback
-        return _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
-
-
-def _failure_error(index: int, total: int, failure: _JobFailure) -> sopta.SoptaError:
-    return sopta.SoptaError(
-        f"job {index} of {total} failed: {failure.error}\n"
-        f"--- traceback of job {index} ---\n{failure.traceback.rstrip()}"
-    )
+    sopta.limit_threads(threads)
 
 
 def _check_picklable(fn: Callable[..., Any], items: list[Any]) -> None:
@@ -137,8 +91,8 @@ def _check_picklable(fn: Callable[..., Any], items: list[Any]) -> None:
 def _thread_env(threads: int) -> Iterator[None]:
     """Set the thread-count variables while workers are spawned, so that they inherit them
     before numpy or numba is first imported there; restore the parent's values afterwards."""
-    saved = {name: os.environ.get(name) for name in THREAD_ENV_VARS}
-    os.environ.update({name: str(threads) for name in THREAD_ENV_VARS})
+    saved = {name: os.environ.get(name) for name in sopta.THREAD_ENV_VARS}
+    os.environ.update({name: str(threads) for name in sopta.THREAD_ENV_VARS})
     try:
         yield
     finally:
@@ -208,8 +162,8 @@ class LocalRunner(sopta.Runner):
             try:
                 result = fn(item)
             except Exception as exc:
-                failure = _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
-                raise _failure_error(index, total, failure) from exc
+                failure = sopta.JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
+                raise failure.as_error(index, total) from exc
             on_result(index, result)
 
     def _ensure_pool(self, size: int) -> ProcessPoolExecutor:
@@ -238,7 +192,7 @@ class LocalRunner(sopta.Runner):
             with _thread_env(self.threads_per_worker):
                 for index, item in enumerate(items):
                     try:
-                        futures[pool.submit(_call_job, fn, item)] = index
+                        futures[pool.submit(sopta.run_job, fn, item)] = index
                     except BrokenProcessPool:  # a job already submitted killed its worker
                         raise sopta.SoptaError(f"while submitting jobs: {_WORKER_DIED}") from None
             pending = set(futures)
@@ -265,8 +219,8 @@ class LocalRunner(sopta.Runner):
                 f"job {index} of {total} ran but its result could not be returned: "
                 f"{type(exc).__name__}: {exc}"
             ) from exc
-        if isinstance(result, _JobFailure):
-            raise _failure_error(index, total, result)
+        if isinstance(result, sopta.JobFailure):
+            raise result.as_error(index, total)
         return result
 
     def _terminate_pool(self) -> None:

@@ -18,12 +18,8 @@ and anything a job writes (the results directory) must be on a filesystem all no
 
 from __future__ import annotations
 
-import os
 import re
-import sys
-import traceback
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Any, Literal, TypeVar
 
 from pydantic import Field
@@ -34,17 +30,6 @@ __all__ = ["RayRunner", "RayRunnerConfig"]
 
 T = TypeVar("T")
 R = TypeVar("R")
-
-#: environment variables that size the thread pools of BLAS/OpenMP libraries, numba and torch
-THREAD_ENV_VARS = (
-    "OMP_NUM_THREADS",
-    "MKL_NUM_THREADS",
-    "OPENBLAS_NUM_THREADS",
-    "BLIS_NUM_THREADS",
-    "VECLIB_MAXIMUM_THREADS",
-    "NUMEXPR_NUM_THREADS",
-    "NUMBA_NUM_THREADS",
-)
 
 
 class RayRunnerConfig(sopta.ComponentConfig):
@@ -81,25 +66,10 @@ _ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")
 
 
 # -- what runs in a task --------------------------------------------------------------------
-@dataclass(frozen=True, slots=True)
-class _JobFailure:
-    """A job's exception, flattened to text in the worker (exceptions may not unpickle)."""
-
-    error: str
-    traceback: str
-
-
 def _call_job(fn: Callable[[Any], Any], item: Any, threads: int) -> Any:
-    """Run one job in a Ray worker; an exception comes back as a :class:`_JobFailure`."""
-    for name in THREAD_ENV_VARS:  # for libraries the job imports from now on
-        os.environ[name] = str(threads)
-    torch = sys.modules.get("torch")
-    if torch is not None:
-        torch.set_num_threads(threads)
-    try:
-        return fn(item)
-    except Exception as exc:  # reported to the driver with its traceback
-        return _JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
+    """Run one job in a Ray worker; an exception comes back as a :class:`sopta.JobFailure`."""
+    sopta.limit_threads(threads)
+    return sopta.run_job(fn, item)
 
 
 def _require_ray() -> Any:
@@ -157,13 +127,13 @@ class RayRunner(sopta.Runner):
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False}
             if self.address is None:
-                kwargs["num_cpus"] = self.local_num_cpus or _available_cores()
+                kwargs["num_cpus"] = self.local_num_cpus or sopta.available_cores()
             else:
                 kwargs["address"] = self.address
             kwargs.update(self.init_kwargs)
             # thread limits for every worker of this job, before numpy or numba loads there
             runtime_env = dict(kwargs.get("runtime_env") or {})
-            env_vars = {name: str(self.threads_per_job) for name in THREAD_ENV_VARS}
+            env_vars = {name: str(self.threads_per_job) for name in sopta.THREAD_ENV_VARS}
             env_vars.update(runtime_env.get("env_vars") or {})
             runtime_env["env_vars"] = env_vars
             kwargs["runtime_env"] = runtime_env
@@ -225,11 +195,8 @@ class RayRunner(sopta.Runner):
                 f"job {index} of {total}: Ray could not run it ({type(exc).__name__}): "
                 f"{_plain(str(exc))}"
             ) from None
-        if isinstance(result, _JobFailure):
-            raise sopta.SoptaError(
-                f"job {index} of {total} failed: {result.error}\n"
-                f"--- traceback of job {index} ---\n{result.traceback.rstrip()}"
-            )
+        if isinstance(result, sopta.JobFailure):
+            raise result.as_error(index, total)
         return result
 
     def close(self) -> None:
@@ -239,12 +206,6 @@ class RayRunner(sopta.Runner):
         if self.started_ray and self._ray.is_initialized():
             self._ray.shutdown()
         self.started_ray = False
-
-
-def _available_cores() -> int:
-    if hasattr(os, "sched_getaffinity"):
-        return max(1, len(os.sched_getaffinity(0)))
-    return max(1, os.cpu_count() or 1)
 
 
 def _build(config: RayRunnerConfig, ctx: sopta.BuildContext) -> RayRunner:
