@@ -7,6 +7,7 @@ tests) and never from the private ``sopta._*`` modules.
 from ._bench import measure_rate, ratio_record
 from ._errors import ConfigError, PluginError, SoptaError
 from ._hookspecs import hookimpl, hookspec
+from ._inputs import checked_input, checked_samples
 from ._interfaces import (
     BuildContext,
     ControlLaw,
@@ -76,6 +77,8 @@ __all__ = [
     "__version__",
     "atomic_write_bytes",
     "available_cores",
+    "checked_input",
+    "checked_samples",
     "get_registry",
     "hookimpl",
     "hookspec",

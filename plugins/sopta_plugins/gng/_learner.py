@@ -299,24 +299,10 @@ class GrowingNeuralGas(sopta.FeatureLearner):
             raise sopta.SoptaError(f"gng: unit {unit} out of range 0..{self.n_units - 1}")
 
     def _check_input(self, x: Any) -> FloatArray:
-        arr = np.ascontiguousarray(x, dtype=np.float64)
-        if arr.shape != (self.dim,):
-            raise sopta.SoptaError(
-                f"gng: expected an input of shape ({self.dim},), got {arr.shape}"
-            )
-        return arr
+        return sopta.checked_input(x, self.dim, "gng")
 
     def _check_samples(self, samples: Any) -> FloatArray:
-        data = np.ascontiguousarray(samples, dtype=np.float64)
-        if data.ndim != 2 or data.shape[1] != self.dim:
-            raise sopta.SoptaError(
-                f"gng: expected samples of shape (n, {self.dim}), got {data.shape}"
-                + (" (use x[None, :] for one sample)" if data.shape == (self.dim,) else "")
-            )
-        if not np.all(np.isfinite(data)):
-            row = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
-            raise sopta.SoptaError(f"gng: sample {row} contains NaN or infinite values")
-        return data
+        return sopta.checked_samples(samples, self.dim, "gng")
 
 
 def _int(meta: dict[str, Any], key: str, where: str) -> int:

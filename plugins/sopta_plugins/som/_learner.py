@@ -373,21 +373,7 @@ class SelfOrganizingMap(sopta.FeatureLearner):
             )
 
     def _check_input(self, x: Any) -> FloatArray:
-        arr = np.ascontiguousarray(x, dtype=np.float64)
-        if arr.shape != (self.dim,):
-            raise sopta.SoptaError(
-                f"som: expected an input of shape ({self.dim},), got {arr.shape}"
-            )
-        return arr
+        return sopta.checked_input(x, self.dim, "som")
 
     def _check_samples(self, samples: Any) -> FloatArray:
-        data = np.ascontiguousarray(samples, dtype=np.float64)
-        if data.ndim != 2 or data.shape[1] != self.dim:
-            raise sopta.SoptaError(
-                f"som: expected samples of shape (n, {self.dim}), got {data.shape}"
-                + (" (use x[None, :] for one sample)" if data.shape == (self.dim,) else "")
-            )
-        if not np.all(np.isfinite(data)):
-            row = int(np.flatnonzero(~np.all(np.isfinite(data), axis=1))[0])
-            raise sopta.SoptaError(f"som: sample {row} contains NaN or infinite values")
-        return data
+        return sopta.checked_samples(samples, self.dim, "som")
