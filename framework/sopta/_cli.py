@@ -126,15 +126,15 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         return write_configuration_docs(args.out, check=args.check)
     if command == "run":
-        from ._experiment import run_experiment_cli
+        from ._commands import run_experiment_cli
 
         return run_experiment_cli(args)
     if command == "plot":
-        from ._experiment import plot_cli
+        from ._commands import plot_cli
 
         return plot_cli(args.target, args.out)
     if command == "compare":
-        from ._experiment import compare_cli
+        from ._commands import compare_cli
 
         return compare_cli(args.dirs, as_json=args.json)
     raise SoptaError(f"unknown command {command!r}")
