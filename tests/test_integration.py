@@ -70,8 +70,9 @@ def test_the_paper_config_runs_end_to_end(serial: tuple[dict, Path]) -> None:  #
         "figure4_learning_curves.png",
         "figure5_options.png",
         "figure5_primitive.png",
+        "option_graph_options.png",
     ]
-    report = json.loads(next((out / "features").rglob("run-0.json")).read_text())
+    report = json.loads(next((out / "features").rglob("set-0.json")).read_text())
     # 3000 exploration steps with an insertion every 200 samples: the GNG is still growing, and
     # the explorer says that so short a walk covers too little of the maze
     assert 2 <= report["units"] <= 40
@@ -148,5 +149,5 @@ def test_features_are_shared_between_conditions_and_reloaded_exactly(
     _, out = serial
     feature_sets = list((out / "features").iterdir())
     assert len(feature_sets) == 1  # one GNG per run, used by both conditions
-    with np.load(feature_sets[0] / "run-0.npz", allow_pickle=False) as data:
+    with np.load(feature_sets[0] / "set-0.npz", allow_pickle=False) as data:
         assert "__sopta_meta__" in data.files

@@ -5,6 +5,7 @@ tests) and never from the private ``sopta._*`` modules.
 """
 
 from ._bench import measure_rate, ratio_record
+from ._causal_map import CausalMap, Outcomes, StatePoses, Transitions
 from ._errors import ConfigError, PluginError, SoptaError
 from ._hookspecs import hookimpl, hookspec
 from ._inputs import checked_input, checked_samples
@@ -51,6 +52,7 @@ __all__ = [
     "BenchRecord",
     "BenchmarkSpec",
     "BuildContext",
+    "CausalMap",
     "ComponentConfig",
     "ComponentSpec",
     "ConfigError",
@@ -65,6 +67,7 @@ __all__ = [
     "Learner",
     "Option",
     "OptionContext",
+    "Outcomes",
     "PluginError",
     "PrimitiveOption",
     "Registry",
@@ -72,7 +75,9 @@ __all__ = [
     "Sensor",
     "SoptaError",
     "State",
+    "StatePoses",
     "Step",
+    "Transitions",
     "World",
     "__version__",
     "atomic_write_bytes",

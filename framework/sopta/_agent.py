@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from ._causal_map import CausalMap, Transitions
 from ._errors import SoptaError
 from ._interfaces import (
     BuildContext,
@@ -85,6 +86,8 @@ class Agent:
     options: list[Option]
     train_features: bool = False
     n_features: int = 0
+    #: records every option executed while learning (None: nothing is recorded)
+    causal_map: CausalMap | None = None
 
     def state(self, ctx: OptionContext) -> State:
         if not getattr(self.learner, "needs_features", True):
@@ -137,6 +140,13 @@ def build_agent(
         n_features=n_features,
     )
     learner = registry.build("learner", agent_config.learner, ctx)
+    causal_map = None
+    if getattr(agent_config, "causal_map", None) is not None:
+        causal_map = registry.build("causal_map", agent_config.causal_map, ctx)
+        if not isinstance(causal_map, CausalMap):
+            raise SoptaError(
+                f"causal map {agent_config.causal_map.type!r} did not build a sopta.CausalMap"
+            )
     return Agent(
         world=world,
         features=features,
@@ -144,6 +154,7 @@ def build_agent(
         options=options,
         train_features=bool(agent_config.train_features_during_task),
         n_features=n_features,
+        causal_map=causal_map,
     )
 
 
@@ -161,12 +172,56 @@ class EpisodeRecord:
     trajectory: list[list[float]] | None = field(default=None, repr=False)
     option_starts: list[list[float]] | None = field(default=None, repr=False)
     option_names: list[str] | None = field(default=None, repr=False)
+    #: the winner where each option started, then the winner at the end (decisions + 1)
+    winners: list[int] | None = field(default=None, repr=False)
 
     def row(self) -> dict[str, Any]:
         data = asdict(self)
-        for key in ("trajectory", "option_starts", "option_names"):
+        for key in ("trajectory", "option_starts", "option_names", "winners"):
             data.pop(key)
         return data
+
+
+class _TransitionBuffer:
+    """One episode's option executions, handed to the causal map in one batch at its end
+    (a list append per decision keeps the primitive condition's per-step cost low)."""
+
+    __slots__ = ("rows",)
+
+    def __init__(self) -> None:
+        self.rows: list[tuple[int, int, int, int, float, float, float, float, bool, bool]] = []
+
+    def add(self, state: int, option: int, ctx: OptionContext, reward: float) -> None:
+        x, y, theta = ctx.world.pose.tolist()
+        self.rows.append(
+            (
+                state,
+                option,
+                ctx.winner,
+                ctx.steps,
+                reward,
+                x,
+                y,
+                theta,
+                ctx.terminated,
+                ctx.truncated,
+            )
+        )
+
+    def transitions(self) -> Transitions:
+        if not self.rows:
+            return Transitions.empty()
+        columns = list(zip(*self.rows, strict=True))
+        return Transitions(
+            state=np.array(columns[0], dtype=np.int64),
+            option=np.array(columns[1], dtype=np.int64),
+            next_state=np.array(columns[2], dtype=np.int64),
+            steps=np.array(columns[3], dtype=np.int64),
+            reward=np.array(columns[4], dtype=np.float64),
+            pose=np.stack([np.array(columns[i], dtype=np.float64) for i in (5, 6, 7)], axis=1),
+            terminated=np.array(columns[8], dtype=bool),
+            truncated=np.array(columns[9], dtype=bool),
+        )
 
 
 def run_episode(
@@ -191,6 +246,8 @@ def run_episode(
     )
     starts: list[list[float]] | None = [] if record else None
     chosen: list[str] | None = [] if record else None
+    winners: list[int] | None = [ctx.winner] if record else None
+    buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
     state = agent.state(ctx)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
     decisions = 0
@@ -199,16 +256,23 @@ def run_episode(
             starts.append(world.pose.tolist())
             chosen.append(options[action].name)
         ctx.begin_option()
+        return_before = ctx.episode_return
         options[action].execute(ctx)
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
         decisions += 1
+        if buffer is not None:
+            buffer.add(ctx.start_winner, action, ctx, ctx.episode_return - return_before)
+        if winners is not None:
+            winners.append(ctx.winner)
         state = agent.state(ctx)
         if ctx.done:
             if learn:
                 learner.end_episode(ctx.reward, ctx.steps, state, terminated=ctx.terminated)
             break
         action = learner.step(ctx.reward, ctx.steps, state) if learn else learner.greedy(state)
+    if buffer is not None and agent.causal_map is not None:
+        agent.causal_map.record(buffer.transitions())
     return EpisodeRecord(
         episode=episode,
         ret=float(ctx.episode_return),
@@ -220,4 +284,5 @@ def run_episode(
         trajectory=[p.tolist() for p in ctx.trajectory] if ctx.trajectory is not None else None,
         option_starts=starts,
         option_names=chosen,
+        winners=winners,
     )

@@ -65,6 +65,15 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("dirs", nargs="+", type=Path)
     compare.add_argument("--json", action="store_true")
 
+    inspect = sub.add_parser(
+        "inspect", help="diagnose the runs of a results directory (goals, loops, options)"
+    )
+    inspect.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    inspect.add_argument("--json", action="store_true", help="print JSON")
+    inspect.add_argument(
+        "--block", type=int, default=100, help="training episodes per goal-share block"
+    )
+
     docs = sub.add_parser("docs", help="regenerate docs/configuration.md from the config models")
     docs.add_argument("--check", action="store_true", help="exit 1 if the file is stale")
     docs.add_argument("--out", type=Path, default=Path("docs/configuration.md"))
@@ -133,6 +142,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         from ._commands import plot_cli
 
         return plot_cli(args.target, args.out)
+    if command == "inspect":
+        from ._inspect import inspect_cli
+
+        return inspect_cli(args.dir, as_json=args.json, block=args.block)
     if command == "compare":
         from ._commands import compare_cli
 

@@ -20,7 +20,7 @@ import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal, Union
+from typing import Annotated, Any, Literal, Optional, Union
 
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
@@ -107,6 +107,19 @@ def build_models(registry: Registry) -> ConfigModels:
         Union[PrimitiveActions, option_actions],  # noqa: UP007
         Field(discriminator="type"),
     ]
+    map_models = by_kind["causal_map"]
+    map_type: Any = Optional[_union(map_models, "causal_map")]  # noqa: UP045
+    map_default: Any = Field(None, description="no causal map plugin is installed")
+    if map_models:
+        default_map = next(
+            (m for m in map_models if m.model_fields["type"].default == "transition_counts"),
+            map_models[0],
+        )
+        map_default = Field(
+            default_factory=default_map,
+            description="records every option the agent executes (sopta inspect, the option "
+            "graph, planning); null records nothing",
+        )
     agent = create_model(
         "AgentConfig",
         __base__=_Strict,
@@ -122,6 +135,7 @@ def build_models(registry: Registry) -> ConfigModels:
         ),
         actions=(actions_union, Field(description="primitive actions or high-level options")),
         learner=(_union(by_kind["learner"], "learner"), Field(description="the RL algorithm")),
+        causal_map=(map_type, map_default),
         train_features_during_task=(
             bool,
             Field(False, description="keep training the feature learner during the task"),
@@ -144,6 +158,16 @@ def build_models(registry: Registry) -> ConfigModels:
         ),
         runs=(int, Field(20, gt=0, description="independent runs (seeds) per condition")),
         episodes=(int, Field(500, gt=0, description="training episodes per run")),
+        feature_sets=(
+            int | None,
+            Field(
+                None,
+                gt=0,
+                description="learn this many feature sets and spread the runs over them (each "
+                "shared by runs / feature_sets task runs; the paper's 'runs for one feature "
+                "set'); null: one feature set per run",
+            ),
+        ),
         plugins=(
             list[str] | None,
             Field(None, description="load only these plugins (entry-point names)"),
@@ -165,6 +189,7 @@ def build_models(registry: Registry) -> ConfigModels:
         "agent.explorer": "explorer",
         "agent.feature_learner": "feature_learner",
         "agent.learner": "learner",
+        "agent.causal_map": "causal_map",
         "agent.actions.laws.*": "control_law",
         "runner": "runner",
     }
@@ -452,6 +477,12 @@ def resolve(
     config = _validate(models.experiment, data, sources, origin)
     if config.name is None:
         config = config.model_copy(update={"name": path.stem if path else "experiment"})
+    if config.feature_sets is not None and config.runs % config.feature_sets:
+        where = sources.get(("feature_sets",), sources.get(("runs",), origin))
+        raise ConfigError(
+            f"{where}: feature_sets: {config.runs} runs cannot be spread evenly over "
+            f"{config.feature_sets} feature sets (runs must be a multiple of feature_sets)"
+        )
     base_agent = data.get("agent", {})
     conditions: dict[str, Any] = {}
     raw_conditions = data.get("conditions") or {"default": {}}

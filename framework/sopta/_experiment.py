@@ -11,7 +11,14 @@ from pathlib import Path
 from typing import Any
 
 from ._config import ResolvedExperiment, config_hash, dump_yaml
-from ._experiment_jobs import FeatureJob, TaskJob, feature_hash, feature_job, task_job
+from ._experiment_jobs import (
+    FeatureJob,
+    TaskJob,
+    feature_hash,
+    feature_job,
+    feature_set_of,
+    task_job,
+)
 from ._interfaces import BuildContext, Runner
 from ._progress import Progress
 from ._registry import Registry
@@ -64,31 +71,41 @@ def run_experiment(
     agents = {name: agent.model_dump(mode="json") for name, agent in experiment.conditions.items()}
     hashes = {name: feature_hash(agent) for name, agent in agents.items()}
 
+    n_sets = config.feature_sets if config.feature_sets is not None else config.runs
     feature_jobs: list[FeatureJob] = []
     seen: set[tuple[str, int]] = set()
     for name, agent in agents.items():
-        for run in range(config.runs):
-            key = (hashes[name], run)
+        for feature_set in range(n_sets):
+            key = (hashes[name], feature_set)
             if key in seen or store.features_done(*key):
                 seen.add(key)
                 continue
             seen.add(key)
             feature_jobs.append(
-                FeatureJob(str(out), hashes[name], run, config.seed, agent, config_dir, plugins)
+                FeatureJob(
+                    out=str(out),
+                    feature_hash=hashes[name],
+                    feature_set=feature_set,
+                    seed=config.seed,
+                    agent=agent,
+                    config_dir=config_dir,
+                    plugins=plugins,
+                )
             )
     task_jobs = [
         TaskJob(
-            str(out),
-            name,
-            hashes[name],
-            run,
-            config.seed,
-            config.episodes,
-            config.evaluation.final_window,
-            config.evaluation.greedy,
-            agent,
-            config_dir,
-            plugins,
+            out=str(out),
+            condition=name,
+            feature_hash=hashes[name],
+            run=run,
+            seed=config.seed,
+            episodes=config.episodes,
+            final_window=config.evaluation.final_window,
+            greedy=config.evaluation.greedy,
+            feature_set=feature_set_of(run, config.runs, config.feature_sets),
+            agent=agent,
+            config_dir=config_dir,
+            plugins=plugins,
         )
         for name, agent in agents.items()
         for run in range(config.runs)
@@ -122,7 +139,13 @@ def run_experiment(
         runner.close()
     wall = previous_wall + time.perf_counter() - start
     summary = summarize_store(
-        store, experiment.name, list(agents), config.runs, config.evaluation.final_window, wall
+        store,
+        experiment.name,
+        list(agents),
+        config.runs,
+        config.evaluation.final_window,
+        wall,
+        feature_sets=config.feature_sets,
     )
     write_json(out / "summary.json", summary)
     draw_figures(store, registry)

@@ -22,6 +22,7 @@ KIND_HOOKS: dict[str, str] = {
     "control_law": "sopta_control_laws",
     "learner": "sopta_learners",
     "runner": "sopta_runners",
+    "causal_map": "sopta_causal_maps",
 }
 
 
@@ -53,6 +54,11 @@ def sopta_learners() -> list[ComponentSpec]:  # type: ignore[empty-body]
 @hookspec
 def sopta_runners() -> list[ComponentSpec]:  # type: ignore[empty-body]
     """Runners that execute many runs (``sopta.Runner``)."""
+
+
+@hookspec
+def sopta_causal_maps() -> list[ComponentSpec]:  # type: ignore[empty-body]
+    """Causal maps that record what the options do (``sopta.CausalMap``)."""
 
 
 @hookspec

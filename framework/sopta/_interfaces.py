@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple, TypeVar
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -170,6 +170,11 @@ class World(ABC):
         """Draw the map to a PNG, optionally with a path (n, 2+), pose markers (m, 3) drawn as
         triangles, and the scan taken at ``scan_pose``."""
         raise NotImplementedError(f"{type(self).__name__} cannot render")
+
+    def draw(self, ax: Any) -> None:
+        """Draw the map (walls, free space, start, goal) into a matplotlib ``Axes`` in world
+        coordinates, so that figures can draw on top of it (the option graph). Optional."""
+        raise NotImplementedError(f"{type(self).__name__} cannot draw its map")
 
 
 class FeatureLearner(ABC):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -10,6 +11,7 @@ from ._agent import build_world
 from ._config import build_models
 from ._errors import SoptaError
 from ._experiment_jobs import feature_hash, load_features
+from ._interfaces import World
 from ._registry import Registry
 from ._store import ResultsStore, read_json
 
@@ -95,7 +97,54 @@ def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
                 written.append(path)
             except NotImplementedError:
                 pass
+            graph = _draw_option_graph(store, registry, world, condition, agent_dict, greedy_file)
+            if graph is not None:
+                written.append(graph)
     return written
+
+
+def _draw_option_graph(
+    store: ResultsStore,
+    registry: Registry,
+    world: World,
+    condition: str,
+    agent_dict: dict[str, Any],
+    greedy_file: Path,
+) -> Path | None:
+    """The option graph of the run Figure 5 shows, its greedy route highlighted (conditions
+    with high-level actions whose run saved a causal map)."""
+    from ._inspect import load_causal_map
+    from ._option_graph import plot_option_graph
+
+    map_file = greedy_file.parent / "causal_map.npz"
+    if agent_dict["actions"]["type"] == "primitive" or not map_file.is_file():
+        return None
+    greedy = read_json(greedy_file)
+    causal_map = load_causal_map(registry, map_file)
+    names = sorted(set(greedy.get("options") or []), key=(greedy.get("options") or []).index)
+    option_names = _option_names(world, agent_dict, names)
+    path = store.root / "figures" / f"option_graph_{condition}.png"
+    try:
+        plot_option_graph(
+            world,
+            causal_map,
+            option_names,
+            path,
+            title=f"{condition} ({greedy_file.parent.name}): option graph of "
+            f"{causal_map.executions} executions while learning; greedy route in gold",
+            route=greedy.get("winners"),
+        )
+    except NotImplementedError:
+        return None
+    return path
+
+
+def _option_names(world: World, agent_dict: dict[str, Any], seen: list[str]) -> list[str]:
+    """The options' names in index order (the core's names: tf-<action>-then-...)."""
+    from ._options import option_names
+
+    laws = [law["type"] for law in agent_dict["actions"].get("laws", [])]
+    return option_names(world.action_names, laws) if laws else list(world.action_names)
 
 
 def _greedy_to_draw(store: ResultsStore, condition: str) -> Path | None:

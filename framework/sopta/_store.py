@@ -4,13 +4,15 @@ Layout of DIR::
 
     experiment.json              resolved config, plugin versions, sopta version, config hash
     config.yaml                  the resolved config, for people
-    features/<hash>/run-<r>.npz  the learned feature set of run r (shared by the conditions
-                                 whose world, explorer and feature learner are identical)
-    features/<hash>/run-<r>.json exploration report
+    features/<hash>/set-<k>.npz  learned feature set k (shared by the conditions whose world,
+                                 explorer and feature learner are identical; run r uses set r,
+                                 or with ``feature_sets: K`` the set of its block of runs)
+    features/<hash>/set-<k>.json exploration report, quantization error, units in use
     conditions/<name>/run-<r>/
         episodes.csv             one row per episode, appended and flushed episode by episode
         policy.*                 the learner's final state
         greedy.json              the greedy evaluation episode, with its trajectory
+        causal_map.npz           every option executed while learning (``sopta inspect``)
         result.json              written last (atomically): the run is complete iff it exists
     summary.json                 written at the end (atomically)
     figures/*.png
@@ -110,16 +112,16 @@ class ResultsStore:
         return False
 
     # -- features ---------------------------------------------------------------------------
-    def feature_file(self, feature_hash: str, run: int) -> Path:
-        return self.root / "features" / feature_hash / f"run-{run}.npz"
+    def feature_file(self, feature_hash: str, feature_set: int) -> Path:
+        return self.root / "features" / feature_hash / f"set-{feature_set}.npz"
 
-    def feature_report_file(self, feature_hash: str, run: int) -> Path:
-        return self.root / "features" / feature_hash / f"run-{run}.json"
+    def feature_report_file(self, feature_hash: str, feature_set: int) -> Path:
+        return self.root / "features" / feature_hash / f"set-{feature_set}.json"
 
-    def features_done(self, feature_hash: str, run: int) -> bool:
+    def features_done(self, feature_hash: str, feature_set: int) -> bool:
         return (
-            self.feature_file(feature_hash, run).is_file()
-            and self.feature_report_file(feature_hash, run).is_file()
+            self.feature_file(feature_hash, feature_set).is_file()
+            and self.feature_report_file(feature_hash, feature_set).is_file()
         )
 
     # -- runs ---------------------------------------------------------------------------------

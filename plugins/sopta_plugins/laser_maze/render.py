@@ -16,7 +16,7 @@ if TYPE_CHECKING:
 
     from .world import LaserMazeWorld
 
-__all__ = ["render_rgb", "render_world"]
+__all__ = ["draw_map", "render_rgb", "render_world"]
 
 
 def _figure(world: LaserMazeWorld, *, width_in: float = 7.0):
@@ -36,6 +36,7 @@ def _draw(
     markers: np.ndarray | None,
     scan_pose: np.ndarray | None,
     title: str | None,
+    legend: bool = True,
 ) -> None:
     from matplotlib.patches import Circle, PathPatch
     from matplotlib.path import Path as MplPath
@@ -111,6 +112,8 @@ def _draw(
     ax.set_ylabel("y (m)")
     if title:
         ax.set_title(title)
+    if not legend:
+        return
     # below the axes, so that it never hides a corridor
     ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.14), ncol=5, fontsize=7, frameon=False)
 
@@ -132,6 +135,11 @@ def _pose(pose: np.ndarray, what: str) -> np.ndarray:
     if values.shape != (3,) or not np.all(np.isfinite(values)):
         raise sopta.SoptaError(f"render: {what} must be (x, y, theta); got {pose!r}")
     return values
+
+
+def draw_map(ax: Axes, world: LaserMazeWorld) -> None:
+    """The map alone (free space, walls, start, goal) in world coordinates, no legend."""
+    _draw(ax, world, trajectory=None, markers=None, scan_pose=None, title=None, legend=False)
 
 
 def render_world(

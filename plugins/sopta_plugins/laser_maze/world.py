@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -432,6 +432,12 @@ class LaserMazeWorld(sopta.World):
         render_world(
             self, path, trajectory=trajectory, markers=markers, scan_pose=scan_pose, title=title
         )
+
+    def draw(self, ax: Any) -> None:
+        """Draw the map (free space, walls, start, goal) into a matplotlib ``Axes``."""
+        from .render import draw_map
+
+        draw_map(ax, self)
 
 
 def _wrap(theta: float) -> float:
