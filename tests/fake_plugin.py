@@ -76,7 +76,13 @@ def sopta_feature_learners() -> list[sopta.ComponentSpec]:
         sopta.ComponentSpec(
             "fixed_prototypes", _features, PrototypesConfig, "fixed", load=FakeFeatureLearner.load
         ),
-        sopta.ComponentSpec("other_features", lambda c, x: None, OtherFeaturesConfig, "another"),
+        sopta.ComponentSpec(
+            "other_features",
+            lambda c, x: None,
+            OtherFeaturesConfig,
+            "another",
+            load=FakeFeatureLearner.load,
+        ),
     ]
 
 

@@ -1,10 +1,19 @@
 """The architecture stays honest: the core never imports a plugin; a plugin imports only the
-core's public API (``sopta``, ``sopta.testing``), never another plugin or ``sopta._private``."""
+core's public API (``sopta`` and its public submodules ``sopta.kernels``, ``sopta.jobs``,
+``sopta.bench``, ``sopta.testing``), never another plugin or ``sopta._private``, nor a name that
+moved out of ``sopta``'s top level; and the core's modules import each other without a cycle."""
 
 from __future__ import annotations
 
 import ast
+import importlib
+import subprocess
+import sys
 from pathlib import Path
+
+import pytest
+
+import sopta
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -83,3 +92,152 @@ def test_the_check_catches_each_kind_of_violation(tmp_path: Path) -> None:
     assert text.count("imports another plugin") == 2
     assert text.count("private core module") == 2
     assert len(problems) == 5
+
+
+def import_graph(package: Path) -> dict[str, set[str]]:
+    """Module -> the modules of the same package it imports, counting every import: at module
+    level, inside functions and under ``TYPE_CHECKING`` (a lazy or type-only import still ties
+    the two modules together)."""
+    name = package.name
+    modules = {}
+    for path in sorted(package.rglob("*.py")):
+        rel = path.relative_to(package.parent).with_suffix("")
+        modules[".".join(rel.parts).removesuffix(".__init__")] = path
+    graph: dict[str, set[str]] = {}
+    for module, path in modules.items():
+        rel = path.relative_to(package.parent)
+        found = {target for _, target in _imports_in(package.parent, rel)}
+        # "from sopta._x import y" yields "sopta._x"; "from . import _x" yields "sopta._x"
+        targets = {t for t in found if t in modules} | {
+            t.rsplit(".", 1)[0] for t in found if t.rsplit(".", 1)[0] in modules
+        }
+        graph[module] = {t for t in targets if t not in (module, name)}
+    return graph
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """Every group of modules that import each other, directly or through others (Tarjan)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    found: list[list[str]] = []
+
+    def visit(node: str) -> None:
+        index[node] = low[node] = len(index)
+        stack.append(node)
+        for other in sorted(graph.get(node, ())):
+            if other not in index:
+                visit(other)
+                low[node] = min(low[node], low[other])
+            elif other in stack:
+                low[node] = min(low[node], index[other])
+        if low[node] == index[node]:
+            group = []
+            while True:
+                member = stack.pop()
+                group.append(member)
+                if member == node:
+                    break
+            if len(group) > 1:
+                found.append(sorted(group))
+
+    for node in sorted(graph):
+        if node not in index:
+            visit(node)
+    return found
+
+
+def test_the_core_has_no_import_cycle() -> None:
+    assert cycles(import_graph(ROOT / "framework" / "sopta")) == []
+
+
+def test_the_cycle_check_catches_a_lazy_or_type_only_cycle(tmp_path: Path) -> None:
+    package = tmp_path / "pkg"
+    package.mkdir()
+    (package / "__init__.py").write_text("")
+    (package / "_a.py").write_text("from ._b import thing\n")
+    (package / "_b.py").write_text(
+        "from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n    from ._c import other\n"
+    )
+    (package / "_c.py").write_text("def f():\n    from pkg._a import x\n")
+    (package / "_d.py").write_text("from . import _a\n")
+    assert cycles(import_graph(package)) == [["pkg._a", "pkg._b", "pkg._c"]]
+
+
+def test_plugins_use_no_name_that_moved_out_of_the_top_level() -> None:
+    moved = set(sopta.MOVED)
+    problems = []
+    for path in sorted((ROOT / "plugins").rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            if isinstance(node, ast.ImportFrom) and node.module == "sopta":
+                names = [a.name for a in node.names if a.name in moved]
+                problems += [f"{path}:{node.lineno}: from sopta import {n}" for n in names]
+            elif (
+                isinstance(node, ast.Attribute)
+                and isinstance(node.value, ast.Name)
+                and node.value.id == "sopta"
+                and node.attr in moved
+            ):
+                problems.append(f"{path}:{node.lineno}: sopta.{node.attr}")
+    assert problems == []
+
+
+def test_moved_names_still_work_and_say_where_they_went() -> None:
+    for name, (module, attribute) in sopta.MOVED.items():
+        with pytest.warns(DeprecationWarning, match=f"sopta.{name} moved"):
+            value = getattr(sopta, name)
+        assert value is getattr(importlib.import_module(module), attribute)
+    with pytest.raises(AttributeError):
+        sopta.no_such_name  # noqa: B018
+
+
+PUBLIC = [
+    "Agent",
+    "BenchmarkSpec",
+    "BuildContext",
+    "ComponentConfig",
+    "ComponentSpec",
+    "ConfigError",
+    "ControlLaw",
+    "ControlLawOption",
+    "EpisodeRecord",
+    "ExplorationReport",
+    "Explorer",
+    "FeatureLearner",
+    "FloatArray",
+    "IntArray",
+    "Learner",
+    "Option",
+    "OptionContext",
+    "PluginError",
+    "PrimitiveOption",
+    "Registry",
+    "Runner",
+    "Sensor",
+    "SoptaError",
+    "State",
+    "Step",
+    "World",
+    "__version__",
+    "atomic_write_bytes",
+    "checked_input",
+    "checked_samples",
+    "get_registry",
+    "hookimpl",
+    "load_state",
+    "run_episode",
+    "save_state",
+]
+
+
+def test_the_public_surface_is_pinned_and_imports_cleanly() -> None:
+    # a new top-level name is a decision: add it here and to docs/plugins.md
+    assert sorted(sopta.__all__) == PUBLIC
+    for name in sopta.__all__:
+        assert hasattr(sopta, name), name
+    code = "import sopta, sopta.kernels, sopta.jobs, sopta.bench, sopta.testing"
+    result = subprocess.run(
+        [sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr

@@ -196,9 +196,13 @@ def test_sim_benchmark_quick_run_returns_sane_records():
     records = sopta.get_registry().benchmarks()["sim"].spec.run(True)
     by_name = {r.name: r for r in records}
     scan = by_name["scan tmaze, numba"]
-    assert scan.unit == "scans/s" and scan.value > 0 and scan.baseline == "shapely per-ray"
+    vectorised = "shapely vectorised (180 rays at once)"
+    assert scan.unit == "scans/s" and scan.value > 0 and scan.baseline == vectorised
     assert scan.ratio == pytest.approx(scan.value / scan.baseline_value)
+    assert scan.spread is not None and scan.spread[0] <= scan.value <= scan.spread[1]
+    assert by_name[f"scan tmaze, {vectorised}"].baseline == "shapely per-ray loop"
     assert by_name["max |range - shapely range|"].value < 1e-6
+    assert by_name["max |vectorised - per-ray shapely range|"].value < 1e-9
     assert any(r.name.startswith("scan 1012 segments") for r in records)
     assert by_name["vector env, 64 robots"].unit == "robot-steps/s"
     for record in records:

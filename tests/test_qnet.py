@@ -270,6 +270,7 @@ def test_the_benchmark_runs_and_returns_sane_records() -> None:
     [bench] = qnet_plugin.sopta_benchmarks()  # the plugin's own hook
     assert bench.name == "qnet"
     records = bench.run(True)
-    assert [r.unit for r in records] == ["decisions/s", "decisions/s"]
-    assert all(r.value > 0 for r in records)
-    assert records[0].baseline_value and records[0].baseline.startswith("torch default")
+    assert [r.unit for r in records] == ["decisions/s"] * 3
+    assert all(r.value > 0 and r.spread is not None for r in records)
+    assert records[0].baseline_value and records[0].baseline.startswith("minimal torch DQN")
+    assert records[2].baseline is None  # the thread-count row states a rate, not a ratio

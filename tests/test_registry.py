@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 import subprocess
 import sys
 import textwrap
@@ -37,17 +38,27 @@ def test_components_are_listed_per_kind_with_provider() -> None:
         "version": "?",
         "plugin": "fake",
         "description": "a corridor",
+        "conflict": None,
     }
 
 
-def test_a_duplicate_name_names_both_providers() -> None:
+def test_a_duplicate_name_is_a_conflict_that_names_both_and_spares_the_rest() -> None:
     registry = fake_plugin.registry()
     registry.register(_Clash(), name="clash")
+    with pytest.warns(RuntimeWarning, match="'fixed_prototypes' is provided twice"):
+        usable = registry.components("feature_learner")
+    assert list(usable) == ["other_features"]  # the other names keep working
+    assert registry.get("world", "corridor").name == "corridor"
     with pytest.raises(sopta.PluginError) as info:
-        registry.components("feature_learner")
+        registry.get("feature_learner", "fixed_prototypes")
     message = str(info.value)
     assert "'fixed_prototypes' is provided twice" in message
     assert "plugin 'fake'" in message and "plugin 'clash'" in message
+    assert "uninstall one of them, or list only one in the config's plugins: [...]" in message
+    rows = [r for r in registry.describe() if r["name"] == "fixed_prototypes"]
+    assert sorted(r["plugin"] for r in rows) == ["clash", "fake"]
+    assert all(r["conflict"] == message for r in rows)
+    assert [c.name for c in registry.conflicts()] == ["fixed_prototypes"]
 
 
 def test_registering_the_same_plugin_name_twice_is_refused() -> None:
@@ -174,7 +185,7 @@ def test_an_explicit_plugin_list_loads_only_those_and_fails_loudly(tmp_path: Pat
     lines = result.stdout.splitlines()
     assert lines[0].startswith("ERR plugin 'broken' (broken-dist 1.0) failed to import")
     assert lines[1].startswith("ERR plugin 'no_such_plugin' is neither an installed sopta plugin")
-    assert lines[2] == "['sopta']"
+    assert lines[2] == "[]"  # not even the core's benchmarks: they are a plugin too
 
 
 def test_build_constructs_from_config() -> None:
@@ -195,3 +206,84 @@ def test_a_hook_that_raises_is_reported_and_skipped() -> None:
         learners = registry.components("learner")
     assert list(learners) == ["fake_learner"]
     assert "raising.sopta_learners" in registry.failures
+
+
+class _Typo:
+    @sopta.hookimpl
+    def sopta_feature_learner(self) -> list[sopta.ComponentSpec]:  # the hook is ..._learners
+        return []
+
+
+class _Undecorated:
+    def sopta_worlds(self) -> list[sopta.ComponentSpec]:
+        return []
+
+
+class _NearMissUndecorated:
+    def sopta_control_law(self) -> list[sopta.ComponentSpec]:
+        return []
+
+
+class _Helper:
+    @sopta.hookimpl
+    def sopta_worlds(self) -> list[sopta.ComponentSpec]:
+        return []
+
+    def sopta_version_banner(self) -> str:  # not a hook and no near miss: left alone
+        return "x"
+
+
+@pytest.mark.parametrize(
+    ("plugin", "expected"),
+    [
+        (
+            _Typo(),
+            "sopta_feature_learner is not a sopta hook, so sopta would never call it; "
+            "did you mean sopta_feature_learners?",
+        ),
+        (_Undecorated(), "sopta_worlds is not decorated with @sopta.hookimpl"),
+        (_NearMissUndecorated(), "did you mean sopta_control_laws?"),
+    ],
+)
+def test_a_hook_that_would_be_silently_ignored_is_refused(plugin: object, expected: str) -> None:
+    registry = sopta.Registry()
+    with pytest.raises(sopta.PluginError, match=re.escape(expected)) as info:
+        registry.register(plugin, name="typo")
+    assert "plugin 'typo'" in str(info.value)
+    assert "typo" not in registry.plugin_names
+
+
+def test_a_function_that_merely_starts_with_sopta_is_not_a_hook() -> None:
+    registry = sopta.Registry()
+    registry.register(_Helper(), name="helper")
+    assert registry.plugin_names == ["helper"]
+
+
+def test_an_installed_plugin_with_a_typo_is_reported_and_the_rest_work(tmp_path: Path) -> None:
+    _fake_distribution(
+        tmp_path,
+        """
+        import sopta
+
+        @sopta.hookimpl
+        def sopta_feature_learner():
+            return []
+        """,
+    )
+    code = (
+        "import warnings, sopta\n"
+        "with warnings.catch_warnings(record=True) as w:\n"
+        "    warnings.simplefilter('always'); r = sopta.Registry.load()\n"
+        "print(r.failures['broken']); print('gng' in r.components('feature_learner'))"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        env={"PYTHONPATH": str(tmp_path)},
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    failure, rest_work = result.stdout.splitlines()
+    assert "did you mean sopta_feature_learners?" in failure
+    assert rest_work == "True"

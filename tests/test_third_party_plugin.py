@@ -84,6 +84,7 @@ def test_plugin_appears_in_sopta_plugins(installed_plugin: Path) -> None:
             "version": "0.1.0",
             "plugin": "fixed_steps",
             "description": "repeat the option's primitive n times",
+            "conflict": None,
         }
     ]
 

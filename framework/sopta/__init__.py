@@ -1,54 +1,50 @@
 """sopta: agents that learn their own perceptual and temporal abstractions in continuous worlds.
 
-This module is the public API. Plugins import from here (and from :mod:`sopta.testing` in
-tests) and never from the private ``sopta._*`` modules.
+This module is the public API a plugin needs: the interfaces, the records its hooks return,
+the errors, the options and their context, safe state files, the registry and the episode loop.
+Helpers for particular kinds of plugin live in public submodules of their own:
+
+- :mod:`sopta.kernels`: the compiled winner search for feature learners;
+- :mod:`sopta.jobs`: job and thread helpers for runners;
+- :mod:`sopta.bench`: the harness for ``sopta bench`` benchmarks;
+- :mod:`sopta.testing`: fakes of every interface and the conformance kit (``check_world``, ...).
+
+Plugins import from these and never from the private ``sopta._*`` modules
+(``tests/test_architecture.py`` enforces it). docs/plugins.md walks through every interface.
 """
 
-from ._bench import measure_rate, ratio_record
+from __future__ import annotations
+
+import importlib
+import warnings
+from typing import Any
+
+from ._agent import Agent, EpisodeRecord, run_episode
 from ._errors import ConfigError, PluginError, SoptaError
-from ._hookspecs import hookimpl, hookspec
+from ._hookspecs import hookimpl
 from ._inputs import checked_input, checked_samples
 from ._interfaces import (
     BuildContext,
-    ControlLaw,
     ExplorationReport,
     Explorer,
     FeatureLearner,
     FloatArray,
     IntArray,
     Learner,
-    Option,
     Runner,
     Sensor,
     State,
     Step,
     World,
 )
-from ._jobs import THREAD_ENV_VARS, JobFailure, available_cores, limit_threads, run_job
-from ._options import ControlLawOption, OptionContext, PrimitiveOption
-from ._prototype_kernels import (
-    WINNER_NO_UNITS,
-    WINNER_NOT_FINITE,
-    WINNER_WRONG_LENGTH,
-    nearest_two,
-    nearest_unit,
-    nearest_units,
-    smallest,
-    squared_distances,
-    two_smallest,
-)
-from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec
-from ._registry import ENTRY_POINT_GROUP, Registry, get_registry
+from ._options import ControlLaw, ControlLawOption, Option, OptionContext, PrimitiveOption
+from ._records import BenchmarkSpec, ComponentConfig, ComponentSpec
+from ._registry import Registry, get_registry
 from ._state_io import atomic_write_bytes, load_state, save_state
 from ._version import __version__
 
 __all__ = [
-    "ENTRY_POINT_GROUP",
-    "THREAD_ENV_VARS",
-    "WINNER_NOT_FINITE",
-    "WINNER_NO_UNITS",
-    "WINNER_WRONG_LENGTH",
-    "BenchRecord",
+    "Agent",
     "BenchmarkSpec",
     "BuildContext",
     "ComponentConfig",
@@ -56,12 +52,12 @@ __all__ = [
     "ConfigError",
     "ControlLaw",
     "ControlLawOption",
+    "EpisodeRecord",
     "ExplorationReport",
     "Explorer",
     "FeatureLearner",
     "FloatArray",
     "IntArray",
-    "JobFailure",
     "Learner",
     "Option",
     "OptionContext",
@@ -76,22 +72,50 @@ __all__ = [
     "World",
     "__version__",
     "atomic_write_bytes",
-    "available_cores",
     "checked_input",
     "checked_samples",
     "get_registry",
     "hookimpl",
-    "hookspec",
-    "limit_threads",
     "load_state",
-    "measure_rate",
-    "nearest_two",
-    "nearest_unit",
-    "nearest_units",
-    "ratio_record",
-    "run_job",
+    "run_episode",
     "save_state",
-    "smallest",
-    "squared_distances",
-    "two_smallest",
 ]
+
+#: names that moved out of the top level: name -> (module, attribute there)
+MOVED: dict[str, tuple[str, str]] = {
+    **{
+        name: ("sopta.kernels", name)
+        for name in (
+            "WINNER_NOT_FINITE",
+            "WINNER_NO_UNITS",
+            "WINNER_WRONG_LENGTH",
+            "nearest_two",
+            "nearest_unit",
+            "nearest_units",
+            "smallest",
+            "squared_distances",
+            "two_smallest",
+        )
+    },
+    **{
+        name: ("sopta.jobs", name)
+        for name in ("THREAD_ENV_VARS", "JobFailure", "available_cores", "limit_threads", "run_job")
+    },
+    **{name: ("sopta.bench", name) for name in ("BenchRecord", "measure_rate", "ratio_record")},
+    "hookspec": ("sopta._hookspecs", "hookspec"),
+    "ENTRY_POINT_GROUP": ("sopta._registry", "ENTRY_POINT_GROUP"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    """The old top-level names still work, with a DeprecationWarning naming their new home."""
+    if name not in MOVED:
+        raise AttributeError(f"module 'sopta' has no attribute {name!r}")
+    module, attribute = MOVED[name]
+    home = (
+        f"use {module}.{attribute}"
+        if not module.startswith("sopta._")
+        else "it is internal to the core; plugins do not need it"
+    )
+    warnings.warn(f"sopta.{name} moved: {home}", DeprecationWarning, stacklevel=2)
+    return getattr(importlib.import_module(module), attribute)

@@ -24,11 +24,10 @@ from ._interfaces import (
     FeatureLearner,
     FloatArray,
     Learner,
-    Option,
     State,
     World,
 )
-from ._options import ControlLawOption, OptionContext, PrimitiveOption, option_names
+from ._options import ControlLawOption, Option, OptionContext, PrimitiveOption, option_names
 from ._registry import Registry
 
 __all__ = [
@@ -77,20 +76,35 @@ def learn_features(
 
 @dataclass
 class Agent:
-    """Everything one run of the task needs."""
+    """Everything one run of the task needs: what :func:`run_episode` runs.
+
+    Attributes:
+        world, features, learner: the components (the feature learner already trained).
+        options: what the learner's decisions index: e.g.
+            ``[sopta.PrimitiveOption(a, name) for a, name in enumerate(world.action_names)]``.
+        train_features: keep training the feature learner on every sensation of the task.
+        n_features: length of ``State.features`` (default: the feature learner's units now);
+            activations of a map that grew or shrank are cut or padded to it.
+    """
 
     world: World
     features: FeatureLearner
     learner: Learner
     options: list[Option]
     train_features: bool = False
-    n_features: int = 0
+    n_features: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.n_features is None:
+            self.n_features = self.features.n_units
 
     def state(self, ctx: OptionContext) -> State:
+        """The learner's view of the current sensation: the winner, and the activations unless
+        the learner says ``needs_features = False``."""
         if not getattr(self.learner, "needs_features", True):
             return State(ctx.winner, _EMPTY)
         activations = self.features.activations(ctx.observation)
-        n = self.n_features
+        n = int(self.n_features or 0)
         if len(activations) != n:  # the map grew or shrank during the task
             padded = np.full(n, activations.min() if len(activations) else 0.0)
             padded[: min(n, len(activations))] = activations[:n]
@@ -177,7 +191,13 @@ def run_episode(
     learn: bool = True,
     record: bool = False,
 ) -> EpisodeRecord:
-    """One episode: choose an option in the winner's state, run it, learn from (R, k, s')."""
+    """One episode: choose an option in the winner's state, run it, learn from (R, k, s').
+
+    The world is reset with ``rng``; with ``learn=False`` the learner is only asked for
+    ``greedy`` decisions (an evaluation episode: nothing is learned). ``record=True`` keeps the
+    trajectory, the pose where each option started and its name. Raises SoptaError when an
+    option ends without taking a primitive step (it would loop forever).
+    """
     start = time.perf_counter()
     world, learner, options = agent.world, agent.learner, agent.options
     observation: FloatArray = world.reset(rng)

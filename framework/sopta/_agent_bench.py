@@ -15,10 +15,10 @@ from typing import Any
 import numpy as np
 
 from ._agent import build_agent, build_world, learn_features, run_episode, seeds_for
-from ._bench import ratio_record
 from ._config import build_models
 from ._records import BenchRecord
 from ._registry import get_registry
+from .bench import ratio_record
 
 #: the paper's agent (configs/paper.yaml states the same values)
 PAPER_AGENT: dict[str, Any] = {

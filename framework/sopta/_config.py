@@ -416,6 +416,10 @@ def _check_types(data: Any, registry: Registry, sources: SourceMap, fallback: st
             raise ConfigError(
                 f"{where}: {dotted}.type: {registry.unknown_message(kind, str(name))}"
             )
+        problem = registry.unusable_reason(kind, name)
+        if problem is not None:
+            where = sources.get((*path, "type"), where)
+            raise ConfigError(f"{where}: {dotted}.type: {problem}")
 
 
 def _validate(model: type[BaseModel], data: Any, sources: SourceMap, fallback: str) -> Any:
@@ -442,7 +446,7 @@ def resolve(
                     f"{sources.get(('plugins',), origin)}: plugins: expected a list of names"
                 )
             try:
-                registry = get_registry(plugins)
+                registry = get_registry(plugins, selected_by=sources.get(("plugins",), origin))
             except PluginError as exc:
                 raise ConfigError(f"{sources.get(('plugins',), origin)}: plugins: {exc}") from None
         else:

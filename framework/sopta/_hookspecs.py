@@ -23,6 +23,8 @@ KIND_HOOKS: dict[str, str] = {
     "learner": "sopta_learners",
     "runner": "sopta_runners",
 }
+#: every hook a plugin may implement
+HOOK_NAMES: tuple[str, ...] = (*KIND_HOOKS.values(), "sopta_benchmarks")
 
 
 @hookspec

@@ -2,7 +2,8 @@
 
 Data flows World -> Sensor -> FeatureLearner -> (State) -> Learner -> Option -> ControlLaw -> World.
 Every interface is small on purpose; plugins implement them, the core composes them.
-Arrays are numpy float64 unless said otherwise.
+Arrays are numpy float64 unless said otherwise. ``ControlLaw`` and ``Option`` are in
+``_options`` beside the ``OptionContext`` they run in (this module imports no other of sopta's).
 """
 
 from __future__ import annotations
@@ -11,25 +12,20 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple, TypeVar
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
-
-if TYPE_CHECKING:
-    from ._options import OptionContext
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 __all__ = [
     "BuildContext",
-    "ControlLaw",
     "ExplorationReport",
     "Explorer",
     "FeatureLearner",
     "Learner",
-    "Option",
     "Runner",
     "Sensor",
     "State",
@@ -285,34 +281,6 @@ class State:
 
     winner: int
     features: FloatArray
-
-
-class ControlLaw(ABC):
-    """A closed-loop controller that issues primitive actions until its own termination."""
-
-    @abstractmethod
-    def run(self, ctx: OptionContext, action: int) -> None:
-        """Drive the robot through ``ctx.step`` until the law terminates or ``ctx.done``.
-
-        ``action`` is the primitive the enclosing option is built on (trajectory following
-        repeats it; hill climbing ignores it).
-        """
-
-
-class Option(ABC):
-    """A temporally extended action (Sutton, Precup & Singh, 1999): an initiation set, a policy
-    and a termination condition. A primitive action is an option that lasts one step."""
-
-    #: readable name, e.g. "tf-ahead-then-hillclimb"
-    name: str
-
-    def can_start(self, state: State) -> bool:
-        """Initiation set: whether the option may be chosen in ``state`` (default: everywhere)."""
-        return True
-
-    @abstractmethod
-    def execute(self, ctx: OptionContext) -> None:
-        """Run the option's policy through ``ctx.step`` until it terminates or ``ctx.done``."""
 
 
 class Learner(ABC):

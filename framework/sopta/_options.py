@@ -7,12 +7,13 @@ paper therefore go through the same code path: ``Option.execute(ctx)``.
 
 from __future__ import annotations
 
+from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
 from ._errors import SoptaError
-from ._interfaces import ControlLaw, FeatureLearner, FloatArray, Option, World
+from ._interfaces import FeatureLearner, FloatArray, State, World
 
-__all__ = ["ControlLawOption", "OptionContext", "PrimitiveOption"]
+__all__ = ["ControlLaw", "ControlLawOption", "Option", "OptionContext", "PrimitiveOption"]
 
 
 class OptionContext:
@@ -121,6 +122,34 @@ class OptionContext:
     def peek(self, action: int) -> FloatArray:
         """The sensation ``action`` would produce, without moving."""
         return self.world.peek(action)
+
+
+class ControlLaw(ABC):
+    """A closed-loop controller that issues primitive actions until its own termination."""
+
+    @abstractmethod
+    def run(self, ctx: OptionContext, action: int) -> None:
+        """Drive the robot through ``ctx.step`` until the law terminates or ``ctx.done``.
+
+        ``action`` is the primitive the enclosing option is built on (trajectory following
+        repeats it; hill climbing ignores it).
+        """
+
+
+class Option(ABC):
+    """A temporally extended action (Sutton, Precup & Singh, 1999): an initiation set, a policy
+    and a termination condition. A primitive action is an option that lasts one step."""
+
+    #: readable name, e.g. "tf-ahead-then-hillclimb"
+    name: str
+
+    def can_start(self, state: State) -> bool:
+        """Initiation set: whether the option may be chosen in ``state`` (default: everywhere)."""
+        return True
+
+    @abstractmethod
+    def execute(self, ctx: OptionContext) -> None:
+        """Run the option's policy through ``ctx.step`` until it terminates or ``ctx.done``."""
 
 
 class PrimitiveOption(Option):

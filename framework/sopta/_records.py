@@ -46,7 +46,15 @@ class ComponentSpec:
 
 @dataclass(frozen=True, slots=True)
 class BenchRecord:
-    """One line of a benchmark table; ``ratio = value / baseline_value`` where both exist."""
+    """One line of a benchmark table; ``ratio = value / baseline_value`` where both exist.
+
+    Attributes:
+        name, value, unit: what was measured (a median over repeats for a throughput).
+        baseline, baseline_value: what it is compared with, measured in the same run.
+        ratio: ``value / baseline_value``.
+        spread: (slowest, fastest) sample of ``value`` over ``repeats`` repeats, when measured
+            with :func:`sopta.bench.measure`; ``baseline_spread`` the same for the baseline.
+    """
 
     name: str
     value: float
@@ -54,6 +62,9 @@ class BenchRecord:
     baseline: str | None = None
     baseline_value: float | None = None
     ratio: float | None = None
+    spread: tuple[float, float] | None = None
+    baseline_spread: tuple[float, float] | None = None
+    repeats: int | None = None
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -63,6 +74,11 @@ class BenchRecord:
             "baseline": self.baseline,
             "baseline_value": self.baseline_value,
             "ratio": self.ratio,
+            "spread": list(self.spread) if self.spread is not None else None,
+            "baseline_spread": (
+                list(self.baseline_spread) if self.baseline_spread is not None else None
+            ),
+            "repeats": self.repeats,
         }
 
 

@@ -15,7 +15,6 @@ import numpy as np
 
 from ._errors import SoptaError
 from ._interfaces import (
-    ControlLaw,
     ExplorationReport,
     Explorer,
     FeatureLearner,
@@ -27,7 +26,7 @@ from ._interfaces import (
     Step,
     World,
 )
-from ._options import OptionContext
+from ._options import ControlLaw, OptionContext
 from ._state_io import load_state, save_state
 
 __all__ = [

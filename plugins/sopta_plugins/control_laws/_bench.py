@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from sopta import BenchRecord, measure_rate, ratio_record
+from sopta.bench import BenchRecord, measure, ratio_record
 
 from ._laws import _climb_direction, activation_gradients
 
@@ -34,9 +34,9 @@ def run_hill_climbing_benchmark(quick: bool) -> list[BenchRecord]:
     return [
         ratio_record(
             "hill-climbing gradients, 4 actions x 180 readings (numba)",
-            measure_rate(fast, batch, repeats=repeats),
+            measure(fast, batch, repeats=repeats),
             "evaluations/s",
             "numpy reference",
-            measure_rate(reference, batch, repeats=repeats),
+            measure(reference, batch, repeats=repeats),
         )
     ]

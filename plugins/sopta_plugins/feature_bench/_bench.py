@@ -12,6 +12,10 @@ Every baseline is measured in the same run on the same scans:
   ``winner`` (SOM);
 * quantization and topographic errors of the trained maps, beside MiniSom's.
 
+Throughputs are medians over repeats with the slowest and fastest sample (``sopta.bench``).
+
+Throughputs are medians over repeats with the slowest and fastest sample (``sopta.bench``).
+
 Targets on the project's 2-core machine (docs/features.md): GNG >= 50,000 samples/s, SOM >= 3x
 MiniSom, winner >= 300,000 lookups/s for 100 units. The records carry the measured figures
 whether or not a target is met.
@@ -26,6 +30,7 @@ import numpy as np
 
 import sopta
 from sopta import FloatArray, IntArray
+from sopta.bench import BenchRecord, Rate, measure, ratio_record
 
 __all__ = ["collect_tmaze_scans", "measure_feature_learners", "run_features_benchmark"]
 
@@ -100,23 +105,23 @@ def _numpy_argmin_winner(prototypes: FloatArray) -> Any:
     return winner
 
 
-def _lookup_rate(winner: Any, queries: FloatArray, repeats: int) -> float:
+def _lookup_rate(winner: Any, queries: FloatArray, repeats: int) -> Rate:
     rows = list(queries)
 
     def lookups() -> IntArray:
         return np.array([winner(x) for x in rows])
 
-    return sopta.measure_rate(lookups, len(rows), repeats=repeats)
+    return measure(lookups, len(rows), repeats=repeats)
 
 
-def run_features_benchmark(quick: bool) -> list[sopta.BenchRecord]:
+def run_features_benchmark(quick: bool) -> list[BenchRecord]:
     """``sopta bench features``: 20,000 T-maze scans (``quick``: 2,000, fewer repeats)."""
     return measure_feature_learners(
         collect_tmaze_scans(QUICK_SCANS if quick else FULL_SCANS), quick
     )
 
 
-def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.BenchRecord]:
+def measure_feature_learners(scans: FloatArray, quick: bool) -> list[BenchRecord]:
     """Every record of the benchmark, measured on ``scans`` (n, dim)."""
     n = len(scans)
     repeats = 1 if quick else 5
@@ -124,14 +129,14 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
     queries = scans[:: max(1, n // LOOKUP_SCANS)][:LOOKUP_SCANS]
     registry = sopta.get_registry()
     ctx = sopta.BuildContext(observation_size=dim, seed=0)
-    records: list[sopta.BenchRecord] = []
+    records: list[BenchRecord] = []
 
     # -- GNG: grow to 100 units, then time training at that size ----------------------------
     interval = 10 if quick else 100
     gng_values = {"max_nodes": 100, "insertion_interval": interval}
     gng = registry.build("feature_learner", _config("feature_learner", "gng", **gng_values), ctx)
     gng.partial_fit(scans)
-    gng_rate = sopta.measure_rate(lambda: gng.partial_fit(scans), n, repeats=repeats)
+    gng_rate = measure(lambda: gng.partial_fit(scans), n, repeats=repeats)
     reference = registry.build(
         "feature_learner",
         _config("feature_learner", "gng", backend="numpy", **gng_values),
@@ -140,11 +145,11 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
     grow = min(n, 120 * interval)
     reference.partial_fit(scans[:grow])
     chunk = scans[: max(200, n // 10)]
-    reference_rate = sopta.measure_rate(
-        lambda: reference.partial_fit(chunk), len(chunk), repeats=max(1, repeats // 2)
+    reference_rate = measure(
+        lambda: reference.partial_fit(chunk), len(chunk), repeats=min(repeats, 3)
     )
     records.append(
-        sopta.ratio_record(
+        ratio_record(
             f"gng partial_fit ({gng.n_units} units, {dim}-d)",
             gng_rate,
             "samples/s",
@@ -153,7 +158,7 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
         )
     )
     records.append(
-        sopta.ratio_record(
+        ratio_record(
             f"gng winner(x) ({gng.n_units} units)",
             _lookup_rate(gng.winner, queries, repeats),
             "lookups/s",
@@ -183,18 +188,16 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
     som.partial_fit(scans)  # one pass through the whole schedule: the map the quality uses
     som_qe = som.quantization_error(scans)
     som_te = som.topographic_error(scans)
-    som_rate = sopta.measure_rate(lambda: som.partial_fit(scans), n, repeats=repeats)
+    som_rate = measure(lambda: som.partial_fit(scans), n, repeats=repeats)
     minisom = _minisom(initial, som_values, dim)
     if minisom is not None:
         minisom.train(scans, n)
         ms_qe = float(minisom.quantization_error(scans))
         ms_te = float(minisom.topographic_error(scans))
-        ms_rate = sopta.measure_rate(
-            lambda: minisom.train(scans, n), n, warmup=0, repeats=min(repeats, 3)
-        )
+        ms_rate = measure(lambda: minisom.train(scans, n), n, warmup=0, repeats=min(repeats, 3))
         baseline = f"minisom {MINISOM_VERSION} train"
         records.append(
-            sopta.ratio_record(
+            ratio_record(
                 f"som partial_fit (10x10, {dim}-d)", som_rate, "samples/s", baseline, ms_rate
             )
         )
@@ -205,11 +208,11 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
             ctx,
         )
         som_reference.initialize(scans[: som_values["init_samples"]])
-        ref_rate = sopta.measure_rate(
-            lambda: som_reference.partial_fit(chunk), len(chunk), repeats=max(1, repeats // 2)
+        ref_rate = measure(
+            lambda: som_reference.partial_fit(chunk), len(chunk), repeats=min(repeats, 3)
         )
         records.append(
-            sopta.ratio_record(
+            ratio_record(
                 f"som partial_fit (10x10, {dim}-d)",
                 som_rate,
                 "samples/s",
@@ -218,7 +221,7 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
             )
         )
     records.append(
-        sopta.ratio_record(
+        ratio_record(
             "som winner(x) (100 units)",
             _lookup_rate(som.winner, queries, repeats),
             "lookups/s",
@@ -229,14 +232,14 @@ def measure_feature_learners(scans: FloatArray, quick: bool) -> list[sopta.Bench
 
     # -- quality on the training scans ------------------------------------------------------
     gng_qe = gng.quantization_error(scans)
-    records.append(sopta.ratio_record(f"gng quantization error ({gng.n_units} units)", gng_qe, "m"))
+    records.append(ratio_record(f"gng quantization error ({gng.n_units} units)", gng_qe, "m"))
     if minisom is not None:
         same = "minisom, same start and schedule"
-        records.append(sopta.ratio_record("som quantization error", som_qe, "m", same, ms_qe))
-        records.append(sopta.ratio_record("som topographic error", som_te, "share", same, ms_te))
+        records.append(ratio_record("som quantization error", som_qe, "m", same, ms_qe))
+        records.append(ratio_record("som topographic error", som_te, "share", same, ms_te))
     else:
-        records.append(sopta.ratio_record("som quantization error", som_qe, "m"))
-        records.append(sopta.ratio_record("som topographic error", som_te, "share"))
+        records.append(ratio_record("som quantization error", som_qe, "m"))
+        records.append(ratio_record("som topographic error", som_te, "share"))
     return records
 
 

@@ -2,9 +2,11 @@
 
 On the T-maze, at 200 random free poses (seed 0) visited in turn:
 
-* single-robot scans/s (numba and the numpy reference) against the naive shapely per-ray
-  laser and ir-sim 2.12.0's ``Lidar2D.step`` (when ir-sim is installed; run in a child
-  process because importing ir-sim changes matplotlib's backend);
+* single-robot scans/s (numba and the numpy reference) against two shapely 2 baselines: the
+  naive per-ray laser (one ``LineString`` per beam, in a Python loop) and shapely's vectorised
+  ufuncs on all 180 rays at once (one ``linestrings``, one ``intersection`` with the walls,
+  one ``distance`` call), and against ir-sim 2.12.0's ``Lidar2D.step`` (when ir-sim is
+  installed; run in a child process because importing ir-sim changes matplotlib's backend);
 * ``world.step`` and ``world.peek`` per second (what the agent's hill climbing calls);
 * ``gymnasium.make("sopta/TMaze-v0")`` ``env.step`` per second against ir-sim's ``env.step``;
 * robot-steps/s of the vector env with 64 robots against the single env;
@@ -14,6 +16,9 @@ On the T-maze, at 200 random free poses (seed 0) visited in turn:
 * numba's first-call time in a fresh interpreter with an empty cache (compilation) and again
   with the cache filled (what every later run pays);
 * the largest range difference to shapely and to ir-sim at the benchmark poses, in metres.
+
+Every throughput is the median of repeated samples with the slowest and fastest sample beside
+it (``sopta.bench.measure``); ``sopta bench`` prints the machine's load with the table.
 """
 
 from __future__ import annotations
@@ -28,8 +33,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
+import shapely
 
-import sopta
+import sopta.bench
+from sopta.bench import BenchRecord, Rate, ratio_record
 
 from . import irsim_baseline
 from .maps import MapGeometry, load_map
@@ -60,13 +67,42 @@ print(json.dumps({"first_calls_s": time.perf_counter() - start}))
 
 @dataclass(frozen=True)
 class _Timing:
-    """How long ``sopta.measure_rate`` samples: ``repeats`` samples of ``min_time`` seconds."""
+    """How long ``sopta.bench.measure`` samples: ``repeats`` samples of ``min_time`` s."""
 
     repeats: int
     min_time: float
 
-    def rate(self, fn: Callable[[], object], items_per_call: float) -> float:
-        return sopta.measure_rate(fn, items_per_call, repeats=self.repeats, min_time=self.min_time)
+    def rate(self, fn: Callable[[], object], items_per_call: float) -> Rate:
+        return sopta.bench.measure(fn, items_per_call, repeats=self.repeats, min_time=self.min_time)
+
+
+class VectorisedShapelyLaser:
+    """shapely 2 on all beams at once: the honest shapely baseline.
+
+    One ``shapely.linestrings`` call builds every ray of the scan, one ``shapely.intersection``
+    meets them with the walls (prepared once), and one ``shapely.distance`` gives the distance
+    from the robot to the nearest point of each intersection (NaN where a ray meets nothing:
+    max_range). The same definition of a reading as :class:`ShapelyLaser`, without its Python
+    loop over beams.
+    """
+
+    def __init__(self, geometry: MapGeometry, angles: np.ndarray, max_range: float) -> None:
+        self.walls = geometry.free.boundary
+        shapely.prepare(self.walls)
+        self.angles = np.asarray(angles, dtype=np.float64)
+        self.max_range = float(max_range)
+        self._coords = np.empty((len(self.angles), 2, 2))
+
+    def scan(self, x: float, y: float, theta: float) -> np.ndarray:
+        bearings = theta + self.angles
+        coords = self._coords
+        coords[:, 0, 0] = x
+        coords[:, 0, 1] = y
+        coords[:, 1, 0] = x + self.max_range * np.cos(bearings)
+        coords[:, 1, 1] = y + self.max_range * np.sin(bearings)
+        hits = shapely.intersection(shapely.linestrings(coords), self.walls)
+        distance = shapely.distance(shapely.points(x, y), hits)
+        return np.where(np.isnan(distance), self.max_range, np.minimum(distance, self.max_range))
 
 
 def _poses(sim: LaserSim, n: int = _N_POSES, seed: int = 0) -> np.ndarray:
@@ -88,7 +124,7 @@ def _cycling(poses: np.ndarray, fn: Callable[[float, float, float], object]) -> 
     return call
 
 
-def _scan_rate(sim: LaserSim, poses: np.ndarray, timing: _Timing) -> float:
+def _scan_rate(sim: LaserSim, poses: np.ndarray, timing: _Timing) -> Rate:
     out = np.empty(sim.n_beams)
     return timing.rate(_cycling(poses, lambda x, y, t: sim.scan(x, y, t, out)), 1)
 
@@ -148,10 +184,10 @@ def _stepper(
     return call
 
 
-def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
+def run_sim_benchmark(quick: bool) -> list[BenchRecord]:
     """The records of ``sopta bench sim`` (``quick``: short timings, no child processes)."""
     timing = _Timing(1, 0.01) if quick else _Timing(5, 0.1)
-    records: list[sopta.BenchRecord] = []
+    records: list[BenchRecord] = []
     rec = records.append
     tmaze = load_map("tmaze")
     world = LaserMazeWorld(LaserMazeConfig(max_steps=10**9))
@@ -161,28 +197,25 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
 
     # -- single scans ------------------------------------------------------------------------
     shapely_laser = ShapelyLaser(tmaze, sim.angles, sim.max_range)
-    shapely_rate = sopta.measure_rate(
-        _cycling(poses, shapely_laser.scan),
-        1,
-        warmup=1,
-        repeats=1 if quick else 3,
-        min_time=timing.min_time,
-    )
+    shapely_rate = timing.rate(_cycling(poses, shapely_laser.scan), 1)
+    vectorised = VectorisedShapelyLaser(tmaze, sim.angles, sim.max_range)
+    vectorised_rate = timing.rate(_cycling(poses, vectorised.scan), 1)
     numba_rate = _scan_rate(sim, poses, timing)
     reference = LaserSim(tmaze, accelerate=False)
     numpy_rate = _scan_rate(reference, poses, timing)
+    per_ray, all_rays = "shapely per-ray loop", "shapely vectorised (180 rays at once)"
+    rec(ratio_record("scan tmaze, numba", numba_rate, "scans/s", all_rays, vectorised_rate))
     rec(
-        sopta.ratio_record(
-            "scan tmaze, numba", numba_rate, "scans/s", "shapely per-ray", shapely_rate
+        ratio_record(
+            "scan tmaze, numpy reference", numpy_rate, "scans/s", all_rays, vectorised_rate
         )
     )
-    rec(
-        sopta.ratio_record(
-            "scan tmaze, numpy reference", numpy_rate, "scans/s", "shapely per-ray", shapely_rate
-        )
-    )
-    errors = [np.abs(sim.scan(*p) - shapely_laser.scan(*p)).max() for p in poses[:n_check].tolist()]
-    rec(sopta.ratio_record("max |range - shapely range|", float(max(errors)), "m"))
+    rec(ratio_record(f"scan tmaze, {all_rays}", vectorised_rate, "scans/s", per_ray, shapely_rate))
+    checked = poses[:n_check].tolist()
+    errors = [np.abs(sim.scan(*p) - shapely_laser.scan(*p)).max() for p in checked]
+    rec(ratio_record("max |range - shapely range|", float(max(errors)), "m"))
+    errors = [np.abs(vectorised.scan(*p) - shapely_laser.scan(*p)).max() for p in checked]
+    rec(ratio_record("max |vectorised - per-ray shapely range|", float(max(errors)), "m"))
 
     # -- the world's calls -------------------------------------------------------------------
     rng = np.random.default_rng(1)
@@ -201,8 +234,8 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
         world.peek(actions[peek_state["i"] % 4096])
 
     peek_rate = timing.rate(peek, 1)
-    rec(sopta.ratio_record("world.step tmaze", step_rate, "steps/s"))
-    rec(sopta.ratio_record("world.peek tmaze", peek_rate, "peeks/s"))
+    rec(ratio_record("world.step tmaze", step_rate, "steps/s"))
+    rec(ratio_record("world.peek tmaze", peek_rate, "peeks/s"))
 
     # -- Gymnasium ---------------------------------------------------------------------------
     gym_rate = vec_rate = None
@@ -235,7 +268,7 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
 
         vec_rate = timing.rate(vec_step, _VECTOR_ROBOTS)
         rec(
-            sopta.ratio_record(
+            ratio_record(
                 f"vector env, {_VECTOR_ROBOTS} robots",
                 vec_rate,
                 "robot-steps/s",
@@ -249,27 +282,27 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
     if irsim is not None:
         label = f"ir-sim {irsim['version']}"
         rec(
-            sopta.ratio_record(
+            ratio_record(
                 "scan tmaze, numba",
                 numba_rate,
                 "scans/s",
                 f"{label} Lidar2D.step",
-                irsim["scans_per_s"],
+                Rate.of(irsim["scans_per_s"]),
             )
         )
         if gym_rate is not None:
             rec(
-                sopta.ratio_record(
+                ratio_record(
                     "gymnasium env.step tmaze",
                     gym_rate,
                     "steps/s",
                     f"{label} env.step",
-                    irsim["steps_per_s"],
+                    Rate.of(irsim["steps_per_s"]),
                 )
             )
         ours = np.array([sim.scan(*p) for p in poses[:n_check].tolist()])
         rec(
-            sopta.ratio_record(
+            ratio_record(
                 "max |range - ir-sim range|",
                 float(np.abs(ours - np.array(irsim["ranges"])).max()),
                 "m",
@@ -282,7 +315,7 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
                 file=sys.stderr,
             )
         if gym_rate is not None:
-            rec(sopta.ratio_record("gymnasium env.step tmaze", gym_rate, "steps/s"))
+            rec(ratio_record("gymnasium env.step tmaze", gym_rate, "steps/s"))
 
     # -- map size ----------------------------------------------------------------------------
     maps: list[tuple[str, MapGeometry]] = [
@@ -296,7 +329,7 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
         rate = _scan_rate(map_sim, _poses(map_sim), timing)
         base_rate = rate if base_rate is None else base_rate
         rec(
-            sopta.ratio_record(
+            ratio_record(
                 f"scan {geometry.n_segments} segments ({label}, {map_sim.pruning})",
                 rate,
                 "scans/s",
@@ -309,7 +342,7 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
         grid, brute = LaserSim(geometry, pruning="grid"), LaserSim(geometry, pruning="none")
         grid_poses = _poses(grid)
         rec(
-            sopta.ratio_record(
+            ratio_record(
                 f"scan {geometry.n_segments} segments, grid",
                 _scan_rate(grid, grid_poses, timing),
                 "scans/s",
@@ -321,6 +354,6 @@ def run_sim_benchmark(quick: bool) -> list[sopta.BenchRecord]:
     # -- compilation -------------------------------------------------------------------------
     if not quick:
         cold, cached = _first_call_seconds()
-        rec(sopta.ratio_record("numba first calls, empty cache (compile)", cold, "s"))
-        rec(sopta.ratio_record("numba first calls, cache filled", cached, "s"))
+        rec(ratio_record("numba first calls, empty cache (compile)", cold, "s"))
+        rec(ratio_record("numba first calls, cache filled", cached, "s"))
     return records

@@ -21,6 +21,7 @@ from pathlib import Path
 import numpy as np
 
 import sopta
+import sopta.bench
 
 TMAZE_YAML = """
 world:
@@ -86,7 +87,7 @@ def main() -> None:
         lidar.step(states[cursor[0] % len(states)])
         cursor[0] += 1
 
-    scans_per_s = sopta.measure_rate(scan, 1, repeats=repeats, min_time=min_time)
+    scans = sopta.bench.measure(scan, 1, repeats=repeats, min_time=min_time)
     # env.step with the robot driving ahead/turning: ir-sim moves, checks collisions, scans
     actions = [np.array([[0.25], [0.0]]), np.array([[0.0], [np.pi / 2]])]
 
@@ -94,13 +95,13 @@ def main() -> None:
         env.step(actions[cursor[0] % 2])
         cursor[0] += 1
 
-    steps_per_s = sopta.measure_rate(step, 1, repeats=repeats, min_time=min_time)
+    steps = sopta.bench.measure(step, 1, repeats=repeats, min_time=min_time)
     print(
         json.dumps(
             {
                 "version": available(),
-                "scans_per_s": scans_per_s,
-                "steps_per_s": steps_per_s,
+                "scans_per_s": list(scans.samples),
+                "steps_per_s": list(steps.samples),
                 "ranges": ranges,
                 "angles": np.asarray(lidar.angle_list).tolist(),
             }

@@ -30,7 +30,8 @@ from typing import Any, Literal, TypeVar
 from pydantic import Field
 
 import sopta
-from sopta import available_cores
+import sopta.jobs
+from sopta.jobs import available_cores
 
 __all__ = ["LocalRunner", "LocalRunnerConfig", "available_cores"]
 
@@ -65,7 +66,7 @@ class LocalRunnerConfig(sopta.ComponentConfig):
 def _init_worker(threads: int) -> None:
     """Pool initializer: the parent handles Ctrl-C; cap torch threads if torch is loaded."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    sopta.limit_threads(threads)
+    sopta.jobs.limit_threads(threads)
 
 
 def _check_picklable(fn: Callable[..., Any], items: list[Any]) -> None:
@@ -91,8 +92,8 @@ def _check_picklable(fn: Callable[..., Any], items: list[Any]) -> None:
 def _thread_env(threads: int) -> Iterator[None]:
     """Set the thread-count variables while workers are spawned, so that they inherit them
     before numpy or numba is first imported there; restore the parent's values afterwards."""
-    saved = {name: os.environ.get(name) for name in sopta.THREAD_ENV_VARS}
-    os.environ.update({name: str(threads) for name in sopta.THREAD_ENV_VARS})
+    saved = {name: os.environ.get(name) for name in sopta.jobs.THREAD_ENV_VARS}
+    os.environ.update({name: str(threads) for name in sopta.jobs.THREAD_ENV_VARS})
     try:
         yield
     finally:
@@ -162,7 +163,9 @@ class LocalRunner(sopta.Runner):
             try:
                 result = fn(item)
             except Exception as exc:
-                failure = sopta.JobFailure(f"{type(exc).__name__}: {exc}", traceback.format_exc())
+                failure = sopta.jobs.JobFailure(
+                    f"{type(exc).__name__}: {exc}", traceback.format_exc()
+                )
                 raise failure.as_error(index, total) from exc
             on_result(index, result)
 
@@ -192,7 +195,7 @@ class LocalRunner(sopta.Runner):
             with _thread_env(self.threads_per_worker):
                 for index, item in enumerate(items):
                     try:
-                        futures[pool.submit(sopta.run_job, fn, item)] = index
+                        futures[pool.submit(sopta.jobs.run_job, fn, item)] = index
                     except BrokenProcessPool:  # a job already submitted killed its worker
                         raise sopta.SoptaError(f"while submitting jobs: {_WORKER_DIED}") from None
             pending = set(futures)
@@ -219,7 +222,7 @@ class LocalRunner(sopta.Runner):
                 f"job {index} of {total} ran but its result could not be returned: "
                 f"{type(exc).__name__}: {exc}"
             ) from exc
-        if isinstance(result, sopta.JobFailure):
+        if isinstance(result, sopta.jobs.JobFailure):
             raise result.as_error(index, total)
         return result
 

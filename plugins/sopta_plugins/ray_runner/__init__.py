@@ -25,6 +25,7 @@ from typing import Any, Literal, TypeVar
 from pydantic import Field
 
 import sopta
+import sopta.jobs
 
 __all__ = ["RayRunner", "RayRunnerConfig"]
 
@@ -67,9 +68,9 @@ _ANSI_ESCAPE = re.compile(r"\x1b\[[0-9;]*m")
 
 # -- what runs in a task --------------------------------------------------------------------
 def _call_job(fn: Callable[[Any], Any], item: Any, threads: int) -> Any:
-    """Run one job in a Ray worker; an exception comes back as a :class:`sopta.JobFailure`."""
-    sopta.limit_threads(threads)
-    return sopta.run_job(fn, item)
+    """Run one job in a Ray worker; an exception comes back as a :class:`sopta.jobs.JobFailure`."""
+    sopta.jobs.limit_threads(threads)
+    return sopta.jobs.run_job(fn, item)
 
 
 def _require_ray() -> Any:
@@ -127,13 +128,13 @@ class RayRunner(sopta.Runner):
         if not ray.is_initialized():
             kwargs: dict[str, Any] = {"include_dashboard": False}
             if self.address is None:
-                kwargs["num_cpus"] = self.local_num_cpus or sopta.available_cores()
+                kwargs["num_cpus"] = self.local_num_cpus or sopta.jobs.available_cores()
             else:
                 kwargs["address"] = self.address
             kwargs.update(self.init_kwargs)
             # thread limits for every worker of this job, before numpy or numba loads there
             runtime_env = dict(kwargs.get("runtime_env") or {})
-            env_vars = {name: str(self.threads_per_job) for name in sopta.THREAD_ENV_VARS}
+            env_vars = {name: str(self.threads_per_job) for name in sopta.jobs.THREAD_ENV_VARS}
             env_vars.update(runtime_env.get("env_vars") or {})
             runtime_env["env_vars"] = env_vars
             kwargs["runtime_env"] = runtime_env
@@ -195,7 +196,7 @@ class RayRunner(sopta.Runner):
                 f"job {index} of {total}: Ray could not run it ({type(exc).__name__}): "
                 f"{_plain(str(exc))}"
             ) from None
-        if isinstance(result, sopta.JobFailure):
+        if isinstance(result, sopta.jobs.JobFailure):
             raise result.as_error(index, total)
         return result
 

@@ -5,14 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 
-from sopta import BenchRecord, State, measure_rate, ratio_record
+from sopta import State
+from sopta.bench import BenchRecord, Rate, measure, ratio_record
 
 from ._learner import SarsaLambda
 
 __all__ = ["run_sarsa_benchmark"]
 
 
-def _decisions(n_states: int, accelerate: bool, count: int) -> float:
+def _decisions(n_states: int, accelerate: bool, count: int) -> Rate:
     """Decisions/s of ``step`` over a fixed random stream of winners (lambda 0.9, replacing)."""
     learner = SarsaLambda(n_states, 4, seed=0, accelerate=accelerate)
     rng = np.random.default_rng(0)
@@ -26,7 +27,7 @@ def _decisions(n_states: int, accelerate: bool, count: int) -> float:
         for state, reward in zip(states, rewards, strict=True):
             step(reward, 1, state)
 
-    return measure_rate(run, count, repeats=3 if count < 5000 else 5)
+    return measure(run, count, repeats=3 if count < 5000 else 5)
 
 
 def run_sarsa_benchmark(quick: bool) -> list[BenchRecord]:

@@ -26,13 +26,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sopta import WINNER_NO_UNITS, WINNER_NOT_FINITE, WINNER_WRONG_LENGTH, FloatArray, IntArray
-from sopta import nearest_two as two_winners_numba
-from sopta import nearest_unit as winner_numba
-from sopta import nearest_units as winners_numba
-from sopta import smallest as _argmin
-from sopta import squared_distances as _squared_distances
-from sopta import two_smallest as _argmin2
+from sopta import FloatArray, IntArray
+from sopta.kernels import WINNER_NO_UNITS, WINNER_NOT_FINITE, WINNER_WRONG_LENGTH
+from sopta.kernels import nearest_two as two_winners_numba
+from sopta.kernels import nearest_unit as winner_numba
+from sopta.kernels import nearest_units as winners_numba
+from sopta.kernels import smallest as _argmin
+from sopta.kernels import squared_distances as _squared_distances
+from sopta.kernels import two_smallest as _argmin2
 
 __all__ = [
     "NOT_FINITE",

@@ -1,8 +1,9 @@
-"""Helpers for runner plugins: run a job so that its failure travels back as text, and keep
-worker processes to a fixed number of threads.
+"""``sopta.jobs``: helpers for runner plugins.
 
-Public (``sopta.run_job``, ``sopta.JobFailure``, ``sopta.limit_threads``, ...) so that every
-runner (local pool, Ray, a third party's) reports failures and sizes its workers the same way.
+Run a job so that its failure travels back as text (:func:`run_job`, :class:`JobFailure`), and
+keep worker processes to a fixed number of threads (:func:`limit_threads`,
+:data:`THREAD_ENV_VARS`, :func:`available_cores`), so that every runner (local pool, Ray, a
+third party's) reports failures and sizes its workers the same way.
 """
 
 from __future__ import annotations

@@ -1,9 +1,18 @@
-"""Compiled helpers for feature learners: distances from one input to many prototypes.
+"""``sopta.kernels``: compiled winner search for feature-learner plugins.
 
-Public (``sopta.nearest_unit`` and friends) so that every feature-learner plugin shares one
-winner search instead of carrying its own copy. Prototypes are stored
-transposed, ``wt[j, i]`` = component j of unit i, so the inner loop runs over units in memory
-order and vectorises.
+Numba functions over prototypes stored transposed, ``wt[j, i]`` = component j of unit i (the
+inner loop then runs over units in memory order and vectorises), callable from Python and from
+a plugin's own ``@njit`` code, so that every feature learner shares one winner search instead
+of carrying its own copy:
+
+- :func:`nearest_unit` ``(wt, n, x, scratch) -> int``: the winner among the first ``n`` units,
+  or one of the ``WINNER_*`` codes (all negative) when it cannot answer;
+- :func:`nearest_two` ``(wt, n, x, scratch) -> (int, int)``: winner and second winner;
+- :func:`nearest_units` ``(wt, n, samples, min_d2) -> int64 array``: the winner of every row;
+- the building blocks :func:`squared_distances`, :func:`smallest` and :func:`two_smallest`.
+
+``scratch`` is a float64 array of at least ``n`` elements that the call overwrites (allocate it
+once per learner: the call then allocates nothing). ``gng`` and ``som`` use these.
 """
 
 from __future__ import annotations
