@@ -7,7 +7,6 @@ no learning), so the ratio shows what the agent layers cost on top of the simula
 
 from __future__ import annotations
 
-import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -18,7 +17,7 @@ from ._agent import build_agent, build_world, learn_features, run_episode, seeds
 from ._config import build_models
 from ._records import BenchRecord
 from ._registry import get_registry
-from .bench import ratio_record
+from .bench import Rate, ratio_record
 
 #: the paper's agent (configs/paper.yaml states the same values)
 PAPER_AGENT: dict[str, Any] = {
@@ -52,7 +51,7 @@ def run_agent_benchmark(quick: bool) -> list[BenchRecord]:
     models = build_models(registry)
     explore_steps = 5_000 if quick else 50_000
     min_steps = 4_000 if quick else 40_000
-    repeats = 1 if quick else 3
+    repeats = 1 if quick else 5
     base = {**PAPER_AGENT, "explorer": {"type": "random_walk", "steps": explore_steps}}
     config_dir = Path.cwd()
     agent_config = models.agent.model_validate(base)
@@ -60,7 +59,7 @@ def run_agent_benchmark(quick: bool) -> list[BenchRecord]:
     world = build_world(agent_config, registry, config_dir)
     rng = np.random.default_rng(0)
     _world_rate(world, 1_000, rng)  # warm-up (compilation)
-    world_rate = statistics.median(_world_rate(world, min_steps, rng) for _ in range(repeats))
+    world_rate = Rate.of([_world_rate(world, min_steps, rng) for _ in range(repeats)])
     records = [ratio_record("world.step alone (random actions)", world_rate, "steps/s")]
     for condition in ("primitive", "options"):
         config = models.agent.model_validate({**base, "actions": {"type": condition}})
@@ -83,15 +82,13 @@ def run_agent_benchmark(quick: bool) -> list[BenchRecord]:
         records.append(
             ratio_record(
                 f"{condition}: primitive steps/s (full agent)",
-                statistics.median(step_rates),
+                Rate.of(step_rates),
                 "steps/s",
                 "world.step alone",
                 world_rate,
             )
         )
         records.append(
-            ratio_record(
-                f"{condition}: decisions/s", statistics.median(decision_rates), "decisions/s"
-            )
+            ratio_record(f"{condition}: decisions/s", Rate.of(decision_rates), "decisions/s")
         )
     return records

@@ -89,6 +89,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return int(_dispatch(args) or 0)
+    except BrokenPipeError:
+        # the reader closed the pipe (``sopta plugins --json | head -1``): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python from complaining at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return 141
     except SoptaError as exc:
         print(f"sopta: error: {exc}", file=sys.stderr)
         return 2
@@ -184,6 +191,7 @@ def _plugins(as_json: bool) -> int:
 
 def _bench(name: str | None, as_json: bool, quick: bool) -> int:
     from ._registry import get_registry
+    from .bench import machine_load
 
     benchmarks = get_registry().benchmarks()
     if name is None:
@@ -193,29 +201,54 @@ def _bench(name: str | None, as_json: bool, quick: bool) -> int:
     if name not in benchmarks:
         known = ", ".join(benchmarks) or "none"
         raise SoptaError(f"unknown benchmark {name!r}; known: {known}")
+    before = machine_load()
     records = benchmarks[name].spec.run(quick)
+    machine = {"before": before, "after": machine_load()}
     if as_json:
-        print(json.dumps([r.as_dict() for r in records], indent=2))
+        from ._store import finite_json
+
+        data = {
+            "benchmark": name,
+            "quick": quick,
+            "machine": machine,
+            "records": [r.as_dict() for r in records],
+        }
+        print(json.dumps(finite_json(data), indent=2, allow_nan=False))
         return 0
     from rich.console import Console
     from rich.table import Table
 
     table = Table(title=f"sopta bench {name}" + (" (quick)" if quick else ""))
-    for column in ("name", "value", "unit", "baseline", "baseline value", "ratio"):
+    columns = ("name", "value", "spread", "unit", "baseline", "baseline value", "ratio")
+    for column in columns:
         table.add_column(
-            column, justify="right" if column in ("value", "ratio", "baseline value") else "left"
+            column, justify="left" if column in ("name", "unit", "baseline") else "right"
         )
     for r in records:
         table.add_row(
             r.name,
             _fmt(r.value),
+            _spread(r.spread, r.repeats),
             r.unit,
             r.baseline or "",
             _fmt(r.baseline_value) if r.baseline_value is not None else "",
             f"{r.ratio:.2f}x" if r.ratio is not None else "",
         )
-    Console().print(table)
+    console = Console()
+    console.print(table)
+    console.print(
+        "spread: slowest..fastest of the repeats; the value is their median. Machine: "
+        f"{before['cores']} cores, load average (1 min) {before['load_1m']:.2f} before and "
+        f"{machine['after']['load_1m']:.2f} after (above the core count, benchmarks waited "
+        "for a core)"
+    )
     return 0
+
+
+def _spread(spread: tuple[float, float] | None, repeats: int | None) -> str:
+    if spread is None:
+        return ""
+    return f"{_fmt(spread[0])}..{_fmt(spread[1])} ({repeats})"
 
 
 def _fmt(value: float) -> str:

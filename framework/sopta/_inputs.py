@@ -5,9 +5,11 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._errors import SoptaError
-from ._interfaces import FloatArray
+
+FloatArray = NDArray[np.float64]
 
 __all__ = ["checked_input", "checked_samples"]
 

@@ -17,6 +17,8 @@ from typing import NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from ._inputs import checked_input, checked_samples
+
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
@@ -203,22 +205,24 @@ class FeatureLearner(ABC):
         """Index of the unit whose prototype is closest to ``x``."""
 
     def winners(self, samples: FloatArray) -> IntArray:
-        """Winner of each row of ``samples``."""
+        """Winner of each row of ``samples`` (n, dim), as int64 of shape (n,)."""
+        samples = checked_samples(samples, self.dim, type(self).__name__)
         d2 = _squared_distances(samples, self.prototypes)
         return np.asarray(d2.argmin(axis=1), dtype=np.int64)
 
     def activations(self, x: FloatArray) -> FloatArray:
-        """Activation of every unit for ``x``: ``-||x - w_i||``."""
-        diff = self.prototypes - x
+        """Activation of every unit for ``x``: ``-||x - w_i||``, shape (n_units,)."""
+        diff = self.prototypes - checked_input(x, self.dim, type(self).__name__)
         return -np.sqrt(np.einsum("ij,ij->i", diff, diff))
 
     def activation(self, x: FloatArray, unit: int) -> float:
         """Activation ``-||x - w_unit||`` of one unit."""
-        diff = self.prototypes[unit] - x
+        diff = self.prototypes[unit] - checked_input(x, self.dim, type(self).__name__)
         return -float(np.sqrt(diff @ diff))
 
     def quantization_error(self, samples: FloatArray) -> float:
-        """Mean distance from each sample to its winner's prototype."""
+        """Mean distance from each sample (n, dim) to its winner's prototype."""
+        samples = checked_samples(samples, self.dim, type(self).__name__)
         d2 = _squared_distances(samples, self.prototypes)
         return float(np.sqrt(np.maximum(d2.min(axis=1), 0.0)).mean())
 

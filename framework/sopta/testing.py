@@ -1,35 +1,70 @@
-"""Fakes of every sopta interface, for tests of plugins and of the core.
+"""``sopta.testing``: fakes of every interface and the conformance kit, for plugin tests.
 
-They are small, deterministic and honest implementations (not mocks): a one-dimensional
-corridor world, a feature learner with fixed prototypes, a learner that follows a fixed policy,
-and a serial runner.
+**Fakes** (small, deterministic, honest implementations, not mocks): :class:`FakeWorld` (a
+corridor), :class:`FakeFeatureLearner` (fixed prototypes), :class:`FakeLearner` (a fixed
+policy that records its calls), :class:`FakeControlLaw`, :class:`FakeExplorer`,
+:class:`FakeRunner` (serial), and :class:`RecordingFeatureLearner` (keeps what it is fed).
+
+**The conformance kit**, in the spirit of Gymnasium's ``check_env`` and scikit-learn's
+``check_estimator``: one function per kind of plugin,
+
+    check_world, check_explorer, check_feature_learner, check_control_law, check_learner,
+    check_runner
+
+each running the contract of its interface (docs/plugins.md states every contract) against a
+component built the way the registry builds it: pass the ``ComponentSpec`` your hook returns
+(built with ``config``, default: the config model's defaults), the registered name, or a plain
+``callable(BuildContext) -> component``. Every check gets a fresh instance (runners: one for all
+checks). All checks run whatever the others did; with ``on_fail="raise"`` (default) a
+:class:`ConformanceError` (an AssertionError) then lists **every** violation, one line each,
+named by the check; ``on_fail="return"`` returns the :class:`CheckResult` list instead.
+``expected_failures={check_name: reason}`` records a known failure as ``xfail`` (and fails
+once it passes). In a plugin's tests::
+
+    from sopta.testing import check_feature_learner
+    from my_plugin import sopta_feature_learners
+
+    def test_my_feature_learner_conforms():
+        [spec] = sopta_feature_learners()
+        check_feature_learner(spec, {"units": 8})
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
-from pathlib import Path
-from typing import TypeVar
+from collections.abc import Callable, Mapping
+from typing import Any, Literal
 
 import numpy as np
 
-from ._errors import SoptaError
-from ._interfaces import (
-    ExplorationReport,
-    Explorer,
-    FeatureLearner,
-    FloatArray,
-    Learner,
-    Runner,
-    Sensor,
-    State,
-    Step,
-    World,
+from ._checks._core import (
+    CheckResult,
+    ConformanceError,
+    ContractWarning,
+    maker_for,
+    run_checks,
 )
-from ._options import ControlLaw, OptionContext
-from ._state_io import load_state, save_state
+from ._checks.control_law import control_law_checks
+from ._checks.explorer import explorer_checks
+from ._checks.feature_learner import default_samples, feature_learner_checks
+from ._checks.learner import learner_checks
+from ._checks.recording import RecordingFeatureLearner
+from ._checks.runner import runner_checks
+from ._fakes import (
+    CorridorSensor,
+    FakeControlLaw,
+    FakeExplorer,
+    FakeFeatureLearner,
+    FakeLearner,
+    FakeRunner,
+    FakeWorld,
+)
+from ._interfaces import FeatureLearner, FloatArray, World
+from ._records import ComponentConfig
 
 __all__ = [
+    "CheckResult",
+    "ConformanceError",
+    "ContractWarning",
     "CorridorSensor",
     "FakeControlLaw",
     "FakeExplorer",
@@ -37,220 +72,165 @@ __all__ = [
     "FakeLearner",
     "FakeRunner",
     "FakeWorld",
+    "RecordingFeatureLearner",
+    "check_control_law",
+    "check_explorer",
+    "check_feature_learner",
+    "check_learner",
+    "check_runner",
+    "check_world",
+    "corridor_with_features",
 ]
 
-
-class CorridorSensor(Sensor):
-    """Senses a position on a line as a smooth bump code: reading j = exp(-(x - c_j)^2)."""
-
-    def __init__(self, length: float, size: int = 8) -> None:
-        self.size = size
-        self.centres = np.linspace(0.0, length, size)
-        self.angles = None
-        self.max_value = 1.0
-
-    def sense(self, pose: FloatArray) -> FloatArray:
-        return np.exp(-((pose[0] - self.centres) ** 2))
+Config = ComponentConfig | Mapping[str, Any] | None
+OnFail = Literal["raise", "return"]
 
 
-class FakeWorld(World):
-    """A corridor [0, length]: 'ahead' adds 1 to x, 'back' subtracts 1, 'left'/'right' turn.
-
-    Leaving the corridor is a collision (undone, reward -5). Reaching x >= goal terminates with
-    reward ``10 * (goal - start)`` scaled like Eq. 1; ``max_steps`` truncates.
-    """
-
-    action_names = ("ahead", "back", "left", "right")
-
-    def __init__(self, length: int = 10, goal: int | None = None, max_steps: int = 100) -> None:
-        self.length = length
-        self.goal = length if goal is None else goal
-        self.max_steps = max_steps
-        self.sensor = CorridorSensor(length)
-        self._pose = np.zeros(3)
-        self._steps = 0
-
-    @property
-    def pose(self) -> FloatArray:
-        return self._pose.copy()
-
-    def _moved(self, action: int) -> tuple[FloatArray, bool]:
-        pose = self._pose.copy()
-        if action == 0:
-            pose[0] += 1.0
-        elif action == 1:
-            pose[0] -= 1.0
-        elif action == 2:
-            pose[2] += np.pi / 20
-        elif action == 3:
-            pose[2] -= np.pi / 20
-        else:
-            raise SoptaError(f"unknown action {action}")
-        if not 0.0 <= pose[0] <= self.length:
-            return self._pose.copy(), True
-        return pose, False
-
-    def reset(self, rng: np.random.Generator, *, random_start: bool = False) -> FloatArray:
-        self._pose = np.zeros(3)
-        if random_start:
-            self._pose[0] = float(rng.integers(0, self.goal))
-        self._steps = 0
-        return self.observe()
-
-    def step(self, action: int) -> Step:
-        self._pose, collided = self._moved(action)
-        self._steps += 1
-        terminated = self._pose[0] >= self.goal
-        truncated = not terminated and self._steps >= self.max_steps
-        reward = -5.0 if collided else 0.0
-        if terminated or truncated:
-            reward += 10.0 * float(self._pose[0])
-        return Step(self.observe(), reward, bool(terminated), bool(truncated), collided)
-
-    def move(self, action: int) -> tuple[FloatArray, bool]:
-        self._pose, collided = self._moved(action)
-        return self.observe(), collided
-
-    def peek(self, action: int) -> FloatArray:
-        pose, _ = self._moved(action)
-        return self.sensor.sense(pose)
-
-    def observe(self) -> FloatArray:
-        return self.sensor.sense(self._pose)
-
-    def place(self, pose: FloatArray) -> FloatArray:
-        self._pose = np.asarray(pose, dtype=np.float64).copy()
-        return self.observe()
-
-    def sample_free_pose(self, rng: np.random.Generator) -> FloatArray:
-        return np.array([float(rng.integers(0, self.length + 1)), 0.0, 0.0])
-
-    def coverage(self, positions: FloatArray) -> float:
-        cells = np.unique(np.clip(np.round(positions[:, 0]), 0, self.length))
-        return len(cells) / (self.length + 1)
+def corridor_with_features(max_steps: int = 1000) -> tuple[World, FeatureLearner]:
+    """The default ground for control-law checks: a 30-cell :class:`FakeWorld` whose episodes
+    are cut after ``max_steps`` steps, and 8 fixed prototypes along it."""
+    world = FakeWorld(length=30, max_steps=max_steps)
+    return world, FakeFeatureLearner.for_world(world, 8)
 
 
-class FakeFeatureLearner(FeatureLearner):
-    """Fixed prototypes; ``partial_fit`` only counts samples."""
-
-    def __init__(self, prototypes: FloatArray) -> None:
-        self._prototypes = np.array(prototypes, dtype=np.float64)
-        self.dim = self._prototypes.shape[1]
-        self.samples_seen = 0
-
-    @classmethod
-    def for_world(cls, world: World, n_units: int = 5) -> FakeFeatureLearner:
-        if not isinstance(world, FakeWorld):
-            raise SoptaError("for_world needs a FakeWorld")
-        xs = np.linspace(0, world.length, n_units)
-        return cls(np.stack([world.sensor.sense(np.array([x, 0.0, 0.0])) for x in xs]))
-
-    @property
-    def n_units(self) -> int:
-        return len(self._prototypes)
-
-    @property
-    def max_units(self) -> int:
-        return len(self._prototypes)
-
-    @property
-    def prototypes(self) -> FloatArray:
-        return self._prototypes
-
-    def partial_fit(self, samples: FloatArray) -> None:
-        self.samples_seen += len(samples)
-
-    def winner(self, x: FloatArray) -> int:
-        diff = self._prototypes - x
-        return int(np.einsum("ij,ij->i", diff, diff).argmin())
-
-    def save(self, path: str | Path) -> None:
-        save_state(
-            path, kind="feature_learner", name="fake", arrays={"prototypes": self._prototypes}
-        )
-
-    @classmethod
-    def load(cls, path: str | Path) -> FakeFeatureLearner:
-        arrays, _ = load_state(path, kind="feature_learner", name="fake")
-        return cls(arrays["prototypes"])
+def check_world(
+    world: Any,
+    config: Config = None,
+    *,
+    seed: int = 0,
+    steps: int = 200,
+    deterministic: bool = True,
+    render: bool = False,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.World`: attributes, ``reset`` (seeded), ``steps`` random steps
+    (Step fields, types, terminated xor truncated), fresh observations and pose copies,
+    ``peek`` changes nothing and equals what ``move`` then gives, ``move`` undoes collisions,
+    ``place`` / ``sample_free_pose``, ``coverage`` in [0, 1], bad actions raise SoptaError, and
+    ``render`` writes a PNG (with ``render=True``). ``deterministic=False`` skips the checks
+    that compare two runs (a world with sensor noise drawn from its own generator)."""
+    make, name, _ = maker_for("world", world, config)
+    checks = _world_checks(make, seed, steps, deterministic, render)
+    return run_checks(name, "World", checks, expected_failures=expected_failures, on_fail=on_fail)
 
 
-class FakeLearner(Learner):
-    """Always chooses ``action``; records every call so tests can check what it was told."""
+def _world_checks(
+    make: Any, seed: int, steps: int, deterministic: bool, render: bool
+) -> list[tuple[str, Callable[[], None]]]:
+    from ._checks.world import world_checks
 
-    def __init__(self, action: int = 0, gamma: float = 1.0) -> None:
-        self.action = action
-        self.gamma = gamma
-        self.calls: list[tuple[str, float, int, int]] = []
-
-    def begin_episode(self, state: State) -> int:
-        self.calls.append(("begin", 0.0, 0, state.winner))
-        return self.action
-
-    def step(self, reward: float, duration: int, state: State) -> int:
-        self.calls.append(("step", reward, duration, state.winner))
-        return self.action
-
-    def end_episode(self, reward: float, duration: int, state: State, *, terminated: bool) -> None:
-        self.calls.append(("end" if terminated else "truncated", reward, duration, state.winner))
-
-    def greedy(self, state: State) -> int:
-        return self.action
-
-    def save(self, path: str | Path) -> None:
-        save_state(path, kind="learner", name="fake", arrays={"action": np.array(self.action)})
-
-    def load(self, path: str | Path) -> None:
-        arrays, _ = load_state(path, kind="learner", name="fake")
-        self.action = int(arrays["action"])
+    return world_checks(make, seed=seed, steps=steps, deterministic=deterministic, render=render)
 
 
-class FakeControlLaw(ControlLaw):
-    """Repeats the option's primitive ``steps`` times (fewer if the episode ends)."""
-
-    def __init__(self, steps: int = 3) -> None:
-        self.steps = steps
-
-    def run(self, ctx: OptionContext, action: int) -> None:
-        for _ in range(self.steps):
-            if not ctx.step(action):
-                return
-
-
-class FakeExplorer(Explorer):
-    """Moves ahead/back at random for ``steps`` steps, training the learner on every sensation."""
-
-    def __init__(self, steps: int = 50) -> None:
-        self.steps = steps
-
-    def explore(
-        self, world: World, learner: FeatureLearner, rng: np.random.Generator
-    ) -> ExplorationReport:
-        world.reset(rng)
-        collisions = 0
-        positions = []
-        for action in rng.integers(0, 2, size=self.steps):
-            observation, collided = world.move(int(action))
-            collisions += collided
-            learner.partial_fit(observation[None, :])
-            positions.append(world.pose[:2])
-        return ExplorationReport(
-            steps=self.steps,
-            restarts=0,
-            collisions=collisions,
-            coverage=world.coverage(np.array(positions)),
-        )
+def check_feature_learner(
+    learner: Any,
+    config: Config = None,
+    *,
+    samples: FloatArray | None = None,
+    dim: int = 8,
+    seed: int = 0,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.FeatureLearner` on ``samples`` (default: 400 clustered samples of
+    length ``dim``): shapes and dtypes, queries against plain numpy (winner, winners,
+    activations = -distance, quantization error), read-only prototypes, queries change
+    nothing, bad input raises SoptaError, batch boundaries change nothing, seeded, save/load
+    exact and continuing equals never stopping, foreign/corrupted/missing files refused, and
+    (for a ComponentSpec) ``load=`` present."""
+    make, name, spec = maker_for("feature_learner", learner, config)
+    data = default_samples(dim, 400, seed) if samples is None else np.asarray(samples, float)
+    checks = feature_learner_checks(make, spec, samples=data, seed=seed)
+    return run_checks(
+        name, "FeatureLearner", checks, expected_failures=expected_failures, on_fail=on_fail
+    )
 
 
-T = TypeVar("T")
-R = TypeVar("R")
+def check_learner(
+    learner: Any,
+    config: Config = None,
+    *,
+    n_states: int = 6,
+    n_actions: int = 3,
+    n_features: int = 6,
+    seed: int = 0,
+    episodes: int = 12,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.Learner`, built with a context of ``n_states``, ``n_actions`` and
+    ``n_features``, on a script of ``episodes`` short episodes (states with activations unless
+    the learner says ``needs_features = False``): decisions in range, seeded, ``greedy``
+    changes nothing, save/load continues exactly, foreign/corrupted/missing files refused, and
+    misuse (step before begin_episode, duration 0, a state it cannot hold) raises SoptaError."""
+    make, name, _ = maker_for("learner", learner, config)
+    checks = learner_checks(
+        make,
+        n_states=n_states,
+        n_actions=n_actions,
+        n_features=n_features,
+        seed=seed,
+        episodes=episodes,
+    )
+    return run_checks(name, "Learner", checks, expected_failures=expected_failures, on_fail=on_fail)
 
 
-class FakeRunner(Runner):
-    """Runs every job in order in this process."""
+def check_control_law(
+    law: Any,
+    config: Config = None,
+    *,
+    world: Callable[[int], tuple[World, FeatureLearner]] | None = None,
+    seed: int = 0,
+    max_steps: int = 1000,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.ControlLaw` from every primitive action: it acts only through
+    ``ctx.step`` (and looks ahead through ``ctx.peek``), returns once the episode has ended,
+    terminates on its own within ``max_steps``, and drives the same path twice. ``world(cap)``
+    gives a world whose episodes are cut after ``cap`` steps and a trained feature learner
+    (default :func:`corridor_with_features`)."""
+    make, name, _ = maker_for("control_law", law, config)
+    checks = control_law_checks(
+        make, world or corridor_with_features, seed=seed, max_steps=max_steps
+    )
+    return run_checks(
+        name, "ControlLaw", checks, expected_failures=expected_failures, on_fail=on_fail
+    )
 
-    def map(
-        self, fn: Callable[[T], R], items: Sequence[T], on_result: Callable[[int, R], None]
-    ) -> None:
-        for index, item in enumerate(items):
-            on_result(index, fn(item))
+
+def check_explorer(
+    explorer: Any,
+    config: Config = None,
+    *,
+    world: Callable[[], World] | None = None,
+    seed: int = 0,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.Explorer` in ``world()`` (default: a 30-cell FakeWorld): a sane
+    ExplorationReport, every sensation goes to the feature learner, and seeded."""
+    make, name, _ = maker_for("explorer", explorer, config)
+    checks = explorer_checks(make, world or (lambda: FakeWorld(length=30)), seed=seed)
+    return run_checks(
+        name, "Explorer", checks, expected_failures=expected_failures, on_fail=on_fail
+    )
+
+
+def check_runner(
+    runner: Any,
+    config: Config = None,
+    *,
+    seed: int = 0,
+    items: int = 8,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.Runner` with ``items`` jobs: every index delivered once, in the
+    calling process, results equal to calling the jobs here, no items is fine, the first
+    failing job raises a SoptaError naming the job with its traceback, the runner maps again
+    after a failure, and ``close()`` twice is fine. One runner serves every check."""
+    make, name, _ = maker_for("runner", runner, config)
+    checks = runner_checks(make, seed=seed, items=items)
+    return run_checks(name, "Runner", checks, expected_failures=expected_failures, on_fail=on_fail)
