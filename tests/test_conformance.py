@@ -1,0 +1,96 @@
+"""Every registered component passes the conformance kit of sopta.testing (the built-in
+plugins are checked exactly as a third party's would be), and so do the kit's own fakes."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+import pytest
+
+import sopta
+from sopta.testing import (
+    FakeControlLaw,
+    FakeExplorer,
+    FakeFeatureLearner,
+    FakeLearner,
+    FakeRunner,
+    FakeWorld,
+    check_control_law,
+    check_explorer,
+    check_feature_learner,
+    check_learner,
+    check_runner,
+    check_world,
+)
+
+CHECKS: dict[str, Callable[..., list[Any]]] = {
+    "world": check_world,
+    "explorer": check_explorer,
+    "feature_learner": check_feature_learner,
+    "control_law": check_control_law,
+    "learner": check_learner,
+    "runner": check_runner,
+}
+
+#: small configs that keep a check quick, or that a contract needs (sklearn's
+#: PER_ESTIMATOR_CHECK_PARAMS): the SOM initialises from its first init_samples samples
+CHECK_CONFIGS: dict[tuple[str, str], dict[str, Any]] = {
+    ("feature_learner", "som"): {"init_samples": 50},
+    ("explorer", "random_walk"): {"steps": 300, "min_coverage": 0.0},
+    ("runner", "local"): {"workers": 2},
+    ("learner", "qnet"): {"learning_starts": 8, "batch_size": 8, "hidden_sizes": [16]},
+}
+
+#: known failures {(kind, name): {check: reason}}; empty: every built-in conforms
+EXPECTED_FAILURES: dict[tuple[str, str], dict[str, str]] = {}
+
+#: components checked in tests of their own (a Ray cluster takes tens of seconds to start)
+SLOW = {("runner", "ray")}
+
+
+def registered() -> list[Any]:
+    cases = []
+    registry = sopta.get_registry()
+    for kind in CHECKS:
+        for name in registry.components(kind):
+            marks = [pytest.mark.slow] if (kind, name) in SLOW else []
+            cases.append(pytest.param(kind, name, id=f"{kind}-{name}", marks=marks))
+    return cases
+
+
+@pytest.mark.parametrize(("kind", "name"), registered())
+def test_every_registered_component_conforms(kind: str, name: str) -> None:
+    if kind == "runner" and name == "ray":
+        pytest.importorskip("ray")
+    results = CHECKS[kind](
+        name,
+        CHECK_CONFIGS.get((kind, name)),
+        expected_failures=EXPECTED_FAILURES.get((kind, name)),
+    )
+    assert {r.status for r in results} <= {"passed", "skipped", "xfail"}
+    assert sum(r.status == "passed" for r in results) >= len(results) // 2
+
+
+def test_every_built_in_kind_has_a_component_under_the_kit() -> None:
+    registry = sopta.get_registry()
+    assert all(registry.components(kind) for kind in CHECKS), "a kind without any plugin"
+
+
+def test_the_fakes_conform() -> None:
+    check_world(lambda ctx: FakeWorld(length=10))
+    check_feature_learner(
+        lambda ctx: FakeFeatureLearner(
+            np.random.default_rng(ctx.seed).uniform(1.0, 8.0, (5, ctx.observation_size))
+        )
+    )
+    check_learner(lambda ctx: FakeLearner(1, n_states=ctx.n_states, n_features=ctx.n_features))
+    check_control_law(lambda ctx: FakeControlLaw(3))
+    check_explorer(lambda ctx: FakeExplorer(40))
+    check_runner(lambda ctx: FakeRunner())
+
+
+def test_the_world_renders_when_asked() -> None:
+    results = check_world("laser_maze", render=True, on_fail="return")
+    assert {r.check: r.status for r in results}["check_world_render"] == "passed"

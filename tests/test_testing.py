@@ -1,0 +1,446 @@
+"""The conformance kit catches what it promises: each check fails a component broken in the
+way the check describes (and only that check), every violation is reported at once, and the
+kit's options (expected failures, returned results, specs and configs) work."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, Literal, TypeVar
+
+import numpy as np
+import pytest
+from pydantic import Field
+
+import sopta
+from sopta.testing import (
+    ConformanceError,
+    FakeControlLaw,
+    FakeExplorer,
+    FakeFeatureLearner,
+    FakeLearner,
+    FakeRunner,
+    FakeWorld,
+    check_control_law,
+    check_explorer,
+    check_feature_learner,
+    check_learner,
+    check_runner,
+    check_world,
+)
+
+T = TypeVar("T")
+R = TypeVar("R")
+
+
+def failed(results: list[Any]) -> dict[str, str]:
+    return {r.check: r.message for r in results if r.status == "failed"}
+
+
+# -- worlds ---------------------------------------------------------------------------------
+class SharedObservation(FakeWorld):
+    def observe(self) -> np.ndarray:
+        if not hasattr(self, "_cache"):
+            self._cache = super().observe()
+        self._cache[:] = super().observe()
+        return self._cache
+
+
+class PeekMoves(FakeWorld):
+    def peek(self, action: int) -> np.ndarray:
+        observation, _ = self.move(action)
+        return observation
+
+
+class AcceptsAnyAction(FakeWorld):
+    def _moved(self, action: int) -> tuple[np.ndarray, bool]:
+        return super()._moved(action % 4)
+
+
+class BothFlags(FakeWorld):
+    def step(self, action: int) -> sopta.Step:
+        step = super().step(action)
+        return step._replace(truncated=step.terminated or step.truncated)
+
+
+class Unseeded(FakeWorld):
+    def reset(self, rng: np.random.Generator, *, random_start: bool = False) -> np.ndarray:
+        return super().reset(np.random.default_rng(), random_start=random_start)
+
+
+class CoverageAboveOne(FakeWorld):
+    def coverage(self, positions: np.ndarray) -> float:
+        return 2.0
+
+
+class CollisionNotUndone(FakeWorld):
+    def move(self, action: int) -> tuple[np.ndarray, bool]:
+        _, collided = super().move(action)
+        if collided:
+            self._pose[0] += 0.5
+        return self.observe(), collided
+
+
+@pytest.mark.parametrize(
+    ("world", "check", "fragment"),
+    [
+        (SharedObservation, "check_world_observations_are_fresh", "fresh array"),
+        (PeekMoves, "check_world_peek_changes_nothing", "moved the robot"),
+        (AcceptsAnyAction, "check_world_refuses_bad_actions", "World.step(4) was accepted"),
+        (BothFlags, "check_world_step_fields", "both terminated and truncated"),
+        (Unseeded, "check_world_reset_is_seeded", "same seed"),
+        (CoverageAboveOne, "check_world_coverage", "float in [0, 1]"),
+        (CollisionNotUndone, "check_world_move", "colliding move is undone"),
+    ],
+)
+def test_check_world_catches(world: type[FakeWorld], check: str, fragment: str) -> None:
+    problems = failed(check_world(lambda ctx: world(length=6, max_steps=40), on_fail="return"))
+    assert check in problems, problems
+    assert fragment in problems[check]
+
+
+# -- feature learners -----------------------------------------------------------------------
+def prototypes(ctx: sopta.BuildContext) -> np.ndarray:
+    return np.random.default_rng(ctx.seed).uniform(1.0, 8.0, (5, ctx.observation_size))
+
+
+class WritablePrototypes(FakeFeatureLearner):
+    @property
+    def prototypes(self) -> np.ndarray:
+        self._prototypes.flags.writeable = True
+        return self._prototypes
+
+
+class FarthestWinner(FakeFeatureLearner):
+    def winner(self, x: np.ndarray) -> int:
+        diff = self._prototypes - x
+        return int(np.einsum("ij,ij->i", diff, diff).argmax())
+
+    def winners(self, samples: np.ndarray) -> np.ndarray:
+        return np.array([self.winner(x) for x in samples], dtype=np.int64)
+
+
+class NoInputChecks(FakeFeatureLearner):
+    def winner(self, x: np.ndarray) -> int:
+        return 0
+
+
+class BatchDependent(FakeFeatureLearner):
+    def partial_fit(self, samples: np.ndarray) -> None:
+        super().partial_fit(samples)
+        if len(samples):
+            self._prototypes = self._prototypes * 0 + samples.mean(axis=0)
+
+
+class ForgetsOnSave(FakeFeatureLearner):
+    @classmethod
+    def load(cls, path: str | Path) -> FakeFeatureLearner:
+        loaded = FakeFeatureLearner.load(path)
+        return cls(loaded.prototypes + 1.0)
+
+
+class LoadsAnything(FakeFeatureLearner):
+    @classmethod
+    def load(cls, path: str | Path) -> FakeFeatureLearner:
+        try:
+            return FakeFeatureLearner.load(path)
+        except sopta.SoptaError:
+            return cls(np.ones((2, 8)))
+
+
+@pytest.mark.parametrize(
+    ("learner", "check", "fragment"),
+    [
+        (
+            WritablePrototypes,
+            "check_feature_learner_prototypes_are_read_only",
+            "changed the learner",
+        ),
+        (FarthestWinner, "check_feature_learner_queries_agree_with_numpy", "not the nearest"),
+        (NoInputChecks, "check_feature_learner_refuses_bad_input", "winner(x) of length 9"),
+        (BatchDependent, "check_feature_learner_batch_boundaries_change_nothing", "in pieces"),
+        (ForgetsOnSave, "check_feature_learner_save_load_round_trip", "differs from the saved"),
+        (LoadsAnything, "check_feature_learner_refuses_foreign_files", "a truncated file"),
+    ],
+)
+def test_check_feature_learner_catches(
+    learner: type[FakeFeatureLearner], check: str, fragment: str
+) -> None:
+    problems = failed(check_feature_learner(lambda ctx: learner(prototypes(ctx)), on_fail="return"))
+    assert check in problems, problems
+    assert fragment in problems[check]
+
+
+def test_check_feature_learner_catches_an_unseeded_factory_and_a_missing_loader() -> None:
+    rng = np.random.default_rng()
+
+    class Config(sopta.ComponentConfig):
+        type: Literal["unseeded"] = "unseeded"
+
+    spec = sopta.ComponentSpec(
+        "unseeded",
+        lambda config, ctx: FakeFeatureLearner(rng.uniform(1, 8, (5, ctx.observation_size))),
+        Config,
+        "draws from a generator of its own",
+    )
+    problems = failed(check_feature_learner(spec, on_fail="return"))
+    assert "check_feature_learner_is_seeded" in problems
+    assert "has no load=" in problems["check_feature_learner_spec_has_loader"]
+
+
+# -- learners -------------------------------------------------------------------------------
+def fake_learner(cls: type[FakeLearner]) -> Callable[[sopta.BuildContext], FakeLearner]:
+    return lambda ctx: cls(1, n_states=ctx.n_states, n_features=ctx.n_features)
+
+
+class OutOfRange(FakeLearner):
+    def step(self, reward: float, duration: int, state: sopta.State) -> int:
+        super().step(reward, duration, state)
+        return 99
+
+
+class GreedyExplores(FakeLearner):
+    def greedy(self, state: sopta.State) -> int:
+        self.action = (self.action + 1) % 3
+        return self.action
+
+
+class Random(FakeLearner):
+    def begin_episode(self, state: sopta.State) -> int:
+        super().begin_episode(state)
+        return int(np.random.default_rng().integers(3))
+
+
+class LosesStateOnSave(FakeLearner):
+    def begin_episode(self, state: sopta.State) -> int:
+        super().begin_episode(state)
+        self.action = (self.action + 1) % 3
+        return self.action
+
+    def load(self, path: str | Path) -> None:
+        super().load(path)
+        self.action = 0
+
+
+class NoMisuseChecks(FakeLearner):
+    def _check(self, state: sopta.State, duration: int | None = None) -> None:
+        pass
+
+
+class LoadsAnythingLearner(FakeLearner):
+    def load(self, path: str | Path) -> None:
+        pass
+
+
+class BadGamma(FakeLearner):
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.gamma = 1.5
+
+
+@pytest.mark.parametrize(
+    ("learner", "check", "fragment"),
+    [
+        (OutOfRange, "check_learner_decisions_in_range", "got 99"),
+        (GreedyExplores, "check_learner_greedy_changes_nothing", "changed later decisions"),
+        (Random, "check_learner_is_seeded", "different decisions"),
+        (LosesStateOnSave, "check_learner_save_load_round_trip", "greedy choice differs"),
+        (NoMisuseChecks, "check_learner_reports_misuse", "before begin_episode()"),
+        (LoadsAnythingLearner, "check_learner_refuses_foreign_files", "a truncated file"),
+        (BadGamma, "check_learner_attributes", "gamma must be"),
+    ],
+)
+def test_check_learner_catches(learner: type[FakeLearner], check: str, fragment: str) -> None:
+    problems = failed(check_learner(fake_learner(learner), on_fail="return"))
+    assert check in problems, problems
+    assert fragment in problems[check]
+
+
+# -- control laws ---------------------------------------------------------------------------
+class BypassesContext(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        ctx.world.move(action)
+        super().run(ctx, action)
+
+
+class IgnoresDone(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        for _ in range(self.steps):
+            ctx.step(action)
+
+
+class NeverStops(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        while ctx.step(1 - action % 2 if action < 2 else action):
+            pass
+
+
+class Wandering(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        for action in np.random.default_rng().integers(0, 4, size=6).tolist():
+            if not ctx.step(action):
+                return
+
+
+@pytest.mark.parametrize(
+    ("law", "check", "fragment"),
+    [
+        (BypassesContext, "check_control_law_acts_only_through_ctx_step", "{'move': 1}"),
+        (IgnoresDone, "check_control_law_stops_when_the_episode_ends", "stepped after ctx.done"),
+        (NeverStops, "check_control_law_terminates_on_its_own", "still running after 200"),
+        (Wandering, "check_control_law_is_deterministic", "different paths"),
+    ],
+)
+def test_check_control_law_catches(law: type[FakeControlLaw], check: str, fragment: str) -> None:
+    problems = failed(check_control_law(lambda ctx: law(5), max_steps=200, on_fail="return"))
+    assert check in problems, problems
+    assert fragment in problems[check]
+
+
+# -- explorers ------------------------------------------------------------------------------
+class SkipsTheLearner(FakeExplorer):
+    def explore(self, world: sopta.World, learner: Any, rng: np.random.Generator) -> Any:
+        report = super().explore(
+            world, FakeFeatureLearner(np.ones((1, world.observation_size))), rng
+        )
+        learner.partial_fit(world.observe()[None, :])
+        return report
+
+
+class UnseededExplorer(FakeExplorer):
+    def explore(self, world: sopta.World, learner: Any, rng: np.random.Generator) -> Any:
+        return super().explore(world, learner, np.random.default_rng())
+
+
+class BadCoverage(FakeExplorer):
+    def explore(self, world: sopta.World, learner: Any, rng: np.random.Generator) -> Any:
+        report = super().explore(world, learner, rng)
+        return sopta.ExplorationReport(report.steps, report.restarts, report.collisions, 1.5)
+
+
+@pytest.mark.parametrize(
+    ("explorer", "check", "fragment"),
+    [
+        (SkipsTheLearner, "check_explorer_trains_the_learner", "every sensation"),
+        (UnseededExplorer, "check_explorer_is_seeded", "different sensations"),
+        (BadCoverage, "check_explorer_report", "coverage must be in [0, 1]"),
+    ],
+)
+def test_check_explorer_catches(explorer: type[FakeExplorer], check: str, fragment: str) -> None:
+    problems = failed(check_explorer(lambda ctx: explorer(40), on_fail="return"))
+    assert check in problems, problems
+    assert fragment in problems[check]
+
+
+# -- runners --------------------------------------------------------------------------------
+class DropsTheLast(FakeRunner):
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], on_result: Callable[[int, R], None]
+    ) -> None:
+        super().map(fn, items[:-1], on_result)
+
+
+class RawErrors(FakeRunner):
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], on_result: Callable[[int, R], None]
+    ) -> None:
+        for index, item in enumerate(items):
+            on_result(index, fn(item))
+
+
+class SwallowsErrors(FakeRunner):
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], on_result: Callable[[int, R], None]
+    ) -> None:
+        try:
+            super().map(fn, items, on_result)
+        except sopta.SoptaError:
+            pass
+
+
+class ShiftedIndices(FakeRunner):
+    def map(
+        self, fn: Callable[[T], R], items: Sequence[T], on_result: Callable[[int, R], None]
+    ) -> None:
+        super().map(fn, items, lambda i, r: on_result((i + 1) % len(items), r))
+
+
+@pytest.mark.parametrize(
+    ("runner", "check", "fragment"),
+    [
+        (DropsTheLast, "check_runner_delivers_every_result_once", "expected each of 0..7 once"),
+        (RawErrors, "check_runner_reports_the_failing_job", "surfaced as ValueError"),
+        (SwallowsErrors, "check_runner_reports_the_failing_job", "returned normally"),
+        (ShiftedIndices, "check_runner_gives_the_serial_results", "other results"),
+    ],
+)
+def test_check_runner_catches(runner: type[FakeRunner], check: str, fragment: str) -> None:
+    problems = failed(check_runner(lambda ctx: runner(), on_fail="return"))
+    assert check in problems, problems
+    assert fragment in problems[check]
+
+
+# -- the kit itself -------------------------------------------------------------------------
+class TwiceBroken(PeekMoves, CoverageAboveOne):
+    pass
+
+
+def test_every_violation_is_reported_at_once() -> None:
+    with pytest.raises(ConformanceError) as info:
+        check_world(lambda ctx: TwiceBroken(length=6))
+    message = str(info.value)
+    assert message.startswith("test_every_violation_is_reported_at_once.<locals>.<lambda> breaks")
+    assert "- check_world_peek_changes_nothing: " in message
+    assert "- check_world_coverage: " in message
+    assert info.value.failures and isinstance(info.value, AssertionError)
+
+
+def test_a_component_that_crashes_is_a_violation_not_a_crash_of_the_kit() -> None:
+    class Crashes(FakeWorld):
+        def coverage(self, positions: np.ndarray) -> float:
+            raise KeyError("boom")
+
+    problems = failed(check_world(lambda ctx: Crashes(length=6), on_fail="return"))
+    assert problems["check_world_coverage"].startswith("raised KeyError: 'boom' (at ")
+
+
+def test_expected_failures_are_xfail_and_fail_once_fixed() -> None:
+    results = check_world(
+        lambda ctx: CoverageAboveOne(length=6),
+        expected_failures={"check_world_coverage": "a known bug"},
+    )
+    status = {r.check: r.status for r in results}
+    assert status["check_world_coverage"] == "xfail"
+    with pytest.raises(ConformanceError, match="passes now, though expected_failures says"):
+        check_world(
+            lambda ctx: FakeWorld(length=6),
+            expected_failures={"check_world_coverage": "a known bug"},
+        )
+    with pytest.raises(ValueError, match="names no check"):
+        check_world(lambda ctx: FakeWorld(length=6), expected_failures={"check_typo": "x"})
+
+
+class FixedStepsConfig(sopta.ComponentConfig):
+    type: Literal["fixed"] = "fixed"
+    steps: int = Field(3, gt=0)
+
+
+def test_a_spec_is_built_with_its_config_and_named_in_the_report() -> None:
+    spec = sopta.ComponentSpec(
+        "fixed", lambda config, ctx: IgnoresDone(config.steps), FixedStepsConfig, "x"
+    )
+    check_control_law(spec)  # 3 steps never outlast the 3-step episode
+    with pytest.raises(
+        ConformanceError,
+        match=r"(?s)^fixed breaks .* check_control_law_stops_when_",
+    ):
+        check_control_law(spec, {"steps": 8})
+    with pytest.raises(ConformanceError, match=r"^fixed breaks"):
+        check_control_law(spec, FixedStepsConfig(steps=8))
+
+
+def test_a_registered_name_is_looked_up_in_the_registry() -> None:
+    results = check_learner("sarsa_lambda")
+    assert results[0].component == "sarsa_lambda"
+    with pytest.raises(sopta.PluginError, match="unknown learner type 'nope'"):
+        check_learner("nope")
