@@ -137,3 +137,224 @@ def test_unknown_benchmark_lists_the_known_ones() -> None:
     result = sopta("bench", "nope")
     assert result.returncode == 2
     assert "unknown benchmark 'nope'; known:" in result.stderr and "agent" in result.stderr
+
+
+def test_compare_of_a_one_run_experiment_says_n_a(tmp_path: Path, good: Path) -> None:
+    out = tmp_path / "one"
+    result = sopta("run", str(good), "runs=1", "--out", str(out), "--quiet")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["conditions"]["default"]["final_return"]["se"] is None  # the one rule: null
+    table = sopta("compare", str(out))
+    assert table.returncode == 0, table.stderr
+    assert "n/a" in table.stdout and "Traceback" not in table.stderr
+    data = json.loads(sopta("compare", str(out), "--json").stdout)
+    assert data["conditions"][0]["se"] is None and data["conditions"][0]["ci95"] == [None, None]
+
+
+def test_run_help_shows_examples_overrides_and_the_installed_runners() -> None:
+    result = sopta("run", "--help")
+    assert result.returncode == 0, result.stderr
+    text = result.stdout
+    assert "examples:" in text and "sopta run configs/paper.yaml runs=2 episodes=20" in text
+    assert "parsed as YAML" in text and "replaces that whole section" in text
+    installed = ", ".join(
+        json.loads(
+            subprocess.run(
+                [sys.executable, "-c", _RUNNERS], capture_output=True, text=True, check=True
+            ).stdout
+        )
+    )
+    assert f"(installed: {installed})" in " ".join(text.split())
+
+
+_RUNNERS = "import json, sopta; print(json.dumps(list(sopta.get_registry().components('runner'))))"
+
+
+def test_workers_works_with_local_and_says_why_not_elsewhere(tmp_path: Path, good: Path) -> None:
+    out = tmp_path / "w"
+    result = sopta("run", str(good), "--workers", "1", "--out", str(out), "--quiet")
+    assert result.returncode == 0, result.stderr
+    config = tmp_path / "ray.yaml"
+    config.write_text(f"extends: {ROOT / 'configs' / 'paper.yaml'}\nrunner: {{type: ray}}\n")
+    refused = sopta("run", str(config), "--workers", "2", "--out", str(tmp_path / "r"))
+    assert refused.returncode == 2
+    assert "--workers 2: the 'ray' runner has no 'workers' setting" in refused.stderr
+    assert "runner.local_num_cpus" in refused.stderr and "Traceback" not in refused.stderr
+
+
+def test_plugins_json_into_a_closed_pipe_is_quiet() -> None:
+    env = {**os.environ, "PYTHONPATH": str(TESTS)}
+    result = subprocess.run(
+        f"'{SOPTA}' plugins --json | head -1",
+        shell=True,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+    )
+    assert result.stdout == "[\n"
+    assert result.stderr == "", result.stderr
+
+
+WARNING_PLUGIN = """
+import warnings
+from typing import Literal
+import sopta
+from sopta.testing import FakeExplorer
+
+class Config(sopta.ComponentConfig):
+    type: Literal["warning_explorer"] = "warning_explorer"
+
+class Warns(FakeExplorer):
+    def explore(self, world, learner, rng):
+        warnings.warn("explored too little", UserWarning, stacklevel=2)
+        return super().explore(world, learner, rng)
+
+@sopta.hookimpl
+def sopta_explorers():
+    return [sopta.ComponentSpec("warning_explorer", lambda c, x: Warns(), Config, "warns")]
+"""
+
+
+def test_warnings_point_at_the_users_config_not_framework_lines(tmp_path: Path) -> None:
+    (tmp_path / "warning_plugin.py").write_text(WARNING_PLUGIN)
+    config = tmp_path / "warns.yaml"
+    config.write_text(
+        f"extends: {ROOT / 'configs' / 'paper.yaml'}\n"
+        "plugins: [laser_maze, gng, control_laws, sarsa_lambda, local_runner, warning_plugin]\n"
+        "runs: 2\nepisodes: 1\nevaluation: {greedy: false}\n"
+        "agent:\n  explorer: {type: warning_explorer}\n"
+        "conditions: {primitive: {agent.actions.type: primitive}}\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    for workers in ("1", "2"):  # in this process, and in spawned worker processes
+        result = subprocess.run(
+            [SOPTA, "run", str(config), "--workers", workers, "--out", str(tmp_path / workers)],
+            capture_output=True,
+            text=True,
+            env=env,
+            check=False,
+        )
+        assert result.returncode == 0, result.stderr
+        assert f"sopta: warning: {config}: explored too little [UserWarning]" in result.stderr
+        assert "framework/sopta" not in result.stderr and ".py:" not in result.stderr
+
+
+def test_docs_generation_is_not_a_user_command_and_writes_only_where_told(
+    tmp_path: Path,
+) -> None:
+    assert sopta("docs").returncode == 2  # argparse: invalid choice
+    missing = subprocess.run(
+        [sys.executable, "-m", "sopta._docs"], capture_output=True, text=True, cwd=tmp_path
+    )
+    assert missing.returncode == 2 and "path" in missing.stderr
+    assert list(tmp_path.iterdir()) == []
+    target = tmp_path / "sub" / "configuration.md"
+    done = subprocess.run(
+        [sys.executable, "-m", "sopta._docs", str(target)],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        check=False,
+    )
+    assert done.returncode == 0, done.stderr
+    assert [p.name for p in tmp_path.rglob("*") if p.is_file()] == ["configuration.md"]
+
+
+def test_plugins_list_names_the_file_and_says_built_ins_must_be_listed(tmp_path: Path) -> None:
+    config = tmp_path / "mine.yaml"
+    config.write_text(f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [qnet]\n")
+    result = sopta("validate", str(config))
+    assert result.returncode == 2
+    assert f"{ROOT / 'configs' / 'paper.yaml'}:" in result.stderr  # where the type is
+    assert f"({config}:2: plugins: [qnet] loads only the listed plugins" in result.stderr
+    assert "built-in ones (laser_maze, gng, sarsa_lambda, local_runner, ...) must be listed" in (
+        result.stderr
+    )
+    assert "world 'laser_maze' comes from the plugin 'laser_maze': add it" in result.stderr
+
+
+NO_LOADER_PLUGIN = """
+from typing import Literal
+import sopta
+from sopta.testing import FakeFeatureLearner, FakeWorld
+
+class Config(sopta.ComponentConfig):
+    type: Literal["no_loader"] = "no_loader"
+
+@sopta.hookimpl
+def sopta_feature_learners():
+    return [sopta.ComponentSpec(
+        "no_loader", lambda c, x: FakeFeatureLearner.for_world(FakeWorld()), Config, "no load=")]
+"""
+
+
+def test_validate_catches_a_feature_learner_without_a_loader(tmp_path: Path) -> None:
+    (tmp_path / "no_loader_plugin.py").write_text(NO_LOADER_PLUGIN)
+    config = tmp_path / "c.yaml"
+    config.write_text(
+        GOOD.replace("[fake_plugin]", "[fake_plugin, no_loader_plugin]")
+        .replace("type: fixed_prototypes", "type: no_loader")
+        .replace("    units: 4\n", "")
+    )
+    env = {**os.environ, "PYTHONPATH": f"{TESTS}{os.pathsep}{tmp_path}"}
+    result = subprocess.run(
+        [SOPTA, "validate", str(config)], capture_output=True, text=True, env=env, check=False
+    )
+    assert result.returncode == 2
+    assert (
+        f"{config}:9: agent.feature_learner.type: feature learner 'no_loader' cannot be used"
+        in (result.stderr)
+    )
+    assert "has no load=" in result.stderr
+
+
+CLASH_PLUGIN = """
+from typing import Literal
+import sopta
+
+class Config(sopta.ComponentConfig):
+    type: Literal["gng"] = "gng"
+
+@sopta.hookimpl
+def sopta_feature_learners():
+    return [sopta.ComponentSpec("gng", lambda c, x: None, Config, "another gng")]
+"""
+
+
+def test_a_duplicate_name_leaves_every_other_command_working(tmp_path: Path) -> None:
+    info = tmp_path / "clash_dist-1.0.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: clash-dist\nVersion: 1.0\n")
+    (info / "entry_points.txt").write_text("[sopta.plugins]\nclash = clash_module\n")
+    (tmp_path / "clash_module.py").write_text(CLASH_PLUGIN)
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+
+    def run(*args: str) -> subprocess.CompletedProcess[str]:
+        return subprocess.run([SOPTA, *args], capture_output=True, text=True, env=env, check=False)
+
+    listed = run("plugins", "--json")
+    assert listed.returncode == 0, listed.stderr
+    gng = [r for r in json.loads(listed.stdout) if r["name"] == "gng"]
+    assert sorted(r["provider"] for r in gng) == ["clash-dist", "sopta"]
+    assert all("is provided twice" in r["conflict"] for r in gng)
+    table = run("plugins")
+    assert table.returncode == 0 and "provided twice" in table.stdout
+    paper = run("validate", str(ROOT / "configs" / "paper.yaml"))
+    assert paper.returncode == 2 and "feature_learner 'gng' is provided twice" in paper.stderr
+    som = run(
+        "validate", str(ROOT / "configs" / "paper.yaml"), "--set", "agent.feature_learner.type=som"
+    )
+    assert som.returncode == 0, som.stderr
+
+
+def test_bench_json_reports_the_spread_and_the_machine_load() -> None:
+    result = sopta("bench", "sarsa", "--quick", "--json")
+    assert result.returncode == 0, result.stderr
+    data = json.loads(result.stdout)
+    assert {"before", "after"} <= set(data["machine"])
+    assert data["machine"]["before"]["cores"] >= 1 and "load_1m" in data["machine"]["before"]
+    for record in data["records"]:
+        low, high = record["spread"]
+        assert low <= record["value"] <= high and record["repeats"] >= 1

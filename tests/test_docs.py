@@ -13,7 +13,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def test_configuration_reference_is_up_to_date() -> None:
     current = (ROOT / "docs" / "configuration.md").read_text(encoding="utf-8")
-    assert current == configuration_markdown(), "docs/configuration.md is stale: run `sopta docs`"
+    assert current == configuration_markdown(), (
+        "docs/configuration.md is stale: run `python -m sopta._docs docs/configuration.md`"
+    )
 
 
 def _bash_blocks(text: str) -> list[str]:

@@ -19,6 +19,45 @@ from ._errors import SoptaError
 __all__ = ["main"]
 
 
+RUN_EPILOG = """\
+examples:
+  sopta run configs/paper.yaml                       the paper's experiment, results in runs/paper
+  sopta run configs/paper.yaml runs=2 episodes=20    a quick look at the same experiment
+  sopta run configs/paper.yaml --workers 2 --out runs/try
+  sopta run configs/paper.yaml agent.learner.type=qnet agent.learner.lr=0.0005
+  sopta run configs/paper.yaml --out runs/paper --resume   finish an interrupted run
+
+overrides:
+  KEY=VALUE sets a dotted key of the config, after extends: and before validation, so a bad
+  value is reported like one in the file. VALUE is parsed as YAML: 5 is an int, 0.5 a float,
+  true a bool, null is None, [64, 64] a list, {type: som} a mapping, anything else a string
+  (quote it to force a string: name="'001'"). Setting a component's type
+  (agent.feature_learner.type=som) replaces that whole section with the new type's defaults,
+  so parameters of the old type cannot leak into the new one; set the new parameters after it.
+  Conditions override keys under agent only: conditions.options.agent.learner.alpha=0.2.
+"""
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the epilog's layout and fills ``{runners}`` with the installed runners."""
+
+    def _expand_help(self, action: argparse.Action) -> str:
+        text = super()._expand_help(action)
+        if "{runners}" in text:
+            text = text.replace("{runners}", _installed("runner"))
+        return text
+
+
+def _installed(kind: str) -> str:
+    import warnings
+
+    from ._registry import get_registry
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return ", ".join(get_registry().components(kind)) or "none installed"
+
+
 def _parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="sopta",
@@ -27,12 +66,31 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="store_true", help="print the version and exit")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    run = sub.add_parser("run", help="run every condition x run of an experiment config")
-    run.add_argument("config", type=Path)
-    run.add_argument("overrides", nargs="*", help="dotted overrides, e.g. episodes=50")
+    run = sub.add_parser(
+        "run",
+        help="run every condition x run of an experiment config",
+        description="Run every condition x run of an experiment config; the results (episode "
+        "logs, features, policies, summary.json, figures/) go to --out.",
+        epilog=RUN_EPILOG,
+        formatter_class=_HelpFormatter,
+    )
+    run.add_argument("config", type=Path, help="the experiment's YAML file")
+    run.add_argument(
+        "overrides", nargs="*", metavar="KEY=VALUE", help="dotted overrides (see below)"
+    )
     run.add_argument("--out", type=Path, help="results directory (default runs/<name>)")
-    run.add_argument("--runner", help="runner type to use instead of the config's (local, ray)")
-    run.add_argument("--workers", type=int, help="local runner: number of worker processes")
+    run.add_argument(
+        "--runner",
+        metavar="TYPE",
+        help="runner type instead of the config's (installed: {runners})",
+    )
+    run.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="parallel workers, for runners with a 'workers' setting (local); others say "
+        "which setting to use instead",
+    )
     run.add_argument("--resume", action="store_true", help="finish an interrupted run in --out")
     run.add_argument("--quiet", action="store_true", help="no progress display")
 
@@ -65,13 +123,13 @@ def _parser() -> argparse.ArgumentParser:
     compare.add_argument("dirs", nargs="+", type=Path)
     compare.add_argument("--json", action="store_true")
 
-    docs = sub.add_parser("docs", help="regenerate docs/configuration.md from the config models")
-    docs.add_argument("--check", action="store_true", help="exit 1 if the file is stale")
-    docs.add_argument("--out", type=Path, default=Path("docs/configuration.md"))
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    from ._warnings import format_cli_warnings
+
+    format_cli_warnings()
     parser = _parser()
     args, extra = parser.parse_known_args(argv)
     # dotted overrides may come after options too: `sopta run cfg.yaml --out d episodes=5`
@@ -128,10 +186,6 @@ def _dispatch(args: argparse.Namespace) -> int:
         return _plugins(args.json)
     if command == "bench":
         return _bench(args.name, args.json, args.quick)
-    if command == "docs":
-        from ._docs import write_configuration_docs
-
-        return write_configuration_docs(args.out, check=args.check)
     if command == "run":
         from ._commands import run_experiment_cli
 
@@ -181,11 +235,14 @@ def _plugins(as_json: bool) -> int:
     for column in ("kind", "name", "provider", "version", "description"):
         table.add_column(column)
     for row in rows:
-        table.add_row(row["kind"], row["name"], row["provider"], row["version"], row["description"])
+        name = f"{row['name']} (conflict)" if row["conflict"] else row["name"]
+        table.add_row(row["kind"], name, row["provider"], row["version"], row["description"])
     console = Console()
     console.print(table)
+    for conflict in registry.conflicts():
+        console.print(f"[red]conflict:[/red] {conflict.message}", markup=True, highlight=False)
     for message in registry.failures.values():
-        console.print(f"[yellow]warning:[/yellow] {message}")
+        console.print(f"[yellow]warning:[/yellow] {message}", highlight=False)
     return 0
 
 

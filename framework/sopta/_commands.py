@@ -17,6 +17,7 @@ from ._registry import Registry, get_registry
 from ._results_figures import draw_figures
 from ._store import ResultsStore, read_json
 from ._summary import format_summary
+from ._warnings import point_warnings_at
 
 __all__ = ["compare_cli", "plot_cli", "run_experiment_cli"]
 
@@ -26,7 +27,8 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     if args.runner:
         overrides.append(f"runner.type={args.runner}")
     if args.workers is not None:
-        overrides.append(f"runner.workers={args.workers}")
+        overrides += _workers_overrides(args.config, overrides, args.workers)
+    point_warnings_at(str(args.config))
     experiment = load_experiment(args.config, overrides)
     out = args.out or Path("runs") / experiment.name
     quiet = args.quiet or not sys.stderr.isatty()
@@ -34,6 +36,31 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     print(format_summary(summary))
     print(f"results in {out} (summary.json, figures/)")
     return 0
+
+
+def _workers_overrides(config: Path, overrides: list[str], workers: int) -> list[str]:
+    """The overrides ``--workers N`` stands for: the runner's ``workers`` (and its type, when
+    the config takes the default runner without naming it). A runner without a ``workers``
+    setting gets a clear error naming the settings it has."""
+    experiment = load_experiment(config, overrides)
+    runner = experiment.config.runner
+    fields = type(runner).model_fields
+    if "workers" not in fields:
+        settings = ", ".join(f"runner.{name}" for name in fields if name != "type") or "none"
+        raise SoptaError(
+            f"--workers {workers}: the {runner.type!r} runner has no 'workers' setting, so its "
+            f"parallelism is set otherwise; its settings: {settings} (e.g. "
+            f"{_parallel_hint(runner.type, fields)})"
+        )
+    named = isinstance(experiment.raw.get("runner"), dict) and "type" in experiment.raw["runner"]
+    return ([] if named else [f"runner.type={runner.type}"]) + [f"runner.workers={workers}"]
+
+
+def _parallel_hint(name: str, fields: dict[str, Any]) -> str:
+    for field in ("local_num_cpus", "num_cpus", "max_workers", "processes"):
+        if field in fields:
+            return f"sopta run CONFIG runner.{field}=N"
+    return f"see docs/runners.md for the {name!r} runner"
 
 
 def plot_cli(target: Sequence[str], out: Path | None) -> int:
@@ -75,6 +102,16 @@ def _plot_features(registry: Registry, path: Path, out: Path | None) -> int:
     return 0
 
 
+def _known(value: float | None) -> bool:
+    """Whether a number read from sopta's JSON is available: ``null`` (and NaN) is not (see
+    docs/runners.md, "Missing numbers")."""
+    return value is not None and bool(np.isfinite(value))
+
+
+def _number(value: float | None, spec: str = ".1f") -> str:
+    return format(value, spec) if value is not None and _known(value) else "n/a"
+
+
 def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
     import json
 
@@ -105,7 +142,10 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
             poi = probability_of_improvement(finals[a], finals[b], reps=2000, seed=0)
             pairs.append({"a": a, "b": b, **poi})
     if as_json:
-        print(json.dumps({"conditions": rows, "probability_of_improvement": pairs}, indent=2))
+        from ._store import finite_json
+
+        data = finite_json({"conditions": rows, "probability_of_improvement": pairs})
+        print(json.dumps(data, indent=2, allow_nan=False))
         return 0
     from rich.console import Console
     from rich.table import Table
@@ -115,12 +155,13 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
         table.add_column(column)
     for row in rows:
         reach = row["greedy"]["reached_goal"]
+        low, high = row["ci95"]
         table.add_row(
             row["condition"],
             str(row["runs"]),
-            f"{row['mean']:.1f}",
-            f"{row['se']:.1f}",
-            f"[{row['ci95'][0]:.1f}, {row['ci95'][1]:.1f}]",
+            _number(row["mean"]),
+            _number(row["se"]),
+            f"[{_number(low)}, {_number(high)}]" if _known(low) else "n/a (one run)",
             f"{100 * reach:.0f}%" if reach is not None else "n/a",
         )
     console = Console()

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import io
 import math
+import textwrap
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -22,6 +23,7 @@ from numpy.typing import ArrayLike
 from ._errors import SoptaError
 from ._state_io import atomic_write_bytes
 from ._stats import DEFAULT_REPS, FloatArray, iqm_curve, mean_se_curve, moving_average
+from .figures import fit_titles
 
 __all__ = ["plot_learning_curves", "plot_prototypes"]
 
@@ -42,8 +44,10 @@ _DPI = 120
 
 
 def _save(figure: Figure, path: str | Path) -> Path:
-    """Render ``figure`` to PNG bytes in memory, then write them atomically to ``path``."""
+    """Render ``figure`` to PNG bytes in memory, then write them atomically to ``path``;
+    titles too wide for the figure are wrapped first (never cut off)."""
     FigureCanvasAgg(figure)  # attaches itself as figure.canvas
+    fit_titles(figure)
     buffer = io.BytesIO()
     figure.savefig(buffer, format="png", dpi=_DPI)
     target = Path(path)
@@ -226,8 +230,11 @@ def plot_prototypes(
     cols = min(cols, units)
     rows = math.ceil(units / cols)
     panel_width = min(1.8, 16.0 / cols)
-    header = 0.5 if title else 0.1
-    figure = Figure(figsize=(cols * panel_width, rows * panel_width * aspect + header))
+    width = cols * panel_width
+    if title:  # wrapped to the figure's width here, so that the header can make room for it
+        title = textwrap.fill(" ".join(title.split()), max(10, int(width * 72 / (0.65 * 12))))
+    header = 0.2 + 0.25 * title.count("\n") + 0.3 if title else 0.1
+    figure = Figure(figsize=(width, rows * panel_width * aspect + header))
     figure.subplots_adjust(
         left=0.01,
         right=0.99,

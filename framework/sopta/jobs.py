@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ._errors import SoptaError
+from ._warnings import point_warnings_at_env
 
 __all__ = ["THREAD_ENV_VARS", "JobFailure", "available_cores", "limit_threads", "run_job"]
 
@@ -47,7 +48,9 @@ class JobFailure:
 
 
 def run_job(fn: Callable[[Any], Any], item: Any) -> Any:
-    """``fn(item)``; an exception comes back as a :class:`JobFailure` with its traceback."""
+    """``fn(item)``; an exception comes back as a :class:`JobFailure` with its traceback.
+    Warnings point at the user's config when ``sopta run`` said which it is."""
+    point_warnings_at_env()
     try:
         return fn(item)
     except Exception as exc:  # reported to the caller with its traceback

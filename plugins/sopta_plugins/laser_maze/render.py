@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 import sopta
+from sopta.figures import fit_titles
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -146,6 +147,7 @@ def render_world(
     """Write a PNG of the world (atomically: a reader never sees half a file)."""
     fig, ax = _figure(world)
     _draw(ax, world, trajectory=trajectory, markers=markers, scan_pose=scan_pose, title=title)
+    fit_titles(fig)  # a long title wraps rather than running off the figure
     fig.tight_layout()
     buffer = io.BytesIO()
     fig.savefig(buffer, format="png")
