@@ -250,3 +250,96 @@ def test_bin_episodes() -> None:
     np.testing.assert_allclose(means, [[1.0, 4.0, 6.0]])
     with pytest.raises(sopta.SoptaError, match="bin width"):
         bin_episodes(scores, 0)
+
+
+# -- cross-checks against scipy and rliable (dev dependencies), on the same data -------------
+@pytest.fixture
+def scipy_stats() -> object:
+    return pytest.importorskip("scipy.stats")
+
+
+@pytest.mark.parametrize("df", [1, 2, 3, 4, 5, 7, 9, 14, 19, 29, 49, 99, 250])
+def test_student_t_matches_scipy(df: int, scipy_stats: object) -> None:
+    for p in (0.6, 0.9, 0.95, 0.975, 0.995, 0.9995, 0.025):
+        assert student_t_quantile(p, df) == pytest.approx(scipy_stats.t.ppf(p, df), rel=1e-9)
+    for t in (-30.0, -2.5, -0.3, 0.0, 0.7, 2.09, 12.7, 400.0):
+        assert student_t_cdf(t, df) == pytest.approx(scipy_stats.t.cdf(t, df), rel=1e-9, abs=1e-14)
+
+
+def test_incomplete_beta_matches_scipy() -> None:
+    scipy_special = pytest.importorskip("scipy.special")
+    rng = np.random.default_rng(3)
+    cases = zip(rng.uniform(0.1, 60, 200), rng.uniform(0.1, 60, 200), rng.random(200), strict=True)
+    for a, b, x in cases:
+        assert regularized_incomplete_beta(x, a, b) == pytest.approx(
+            scipy_special.betainc(a, b, x), rel=1e-9, abs=1e-13
+        )
+
+
+def test_summarize_matches_scipy_t_interval(scipy_stats: object) -> None:
+    values = np.random.default_rng(4).normal(3.0, 2.0, size=13)
+    low, high = scipy_stats.t.interval(
+        0.95, len(values) - 1, loc=values.mean(), scale=scipy_stats.sem(values)
+    )
+    summary = summarize(values)
+    assert summary["se"] == pytest.approx(scipy_stats.sem(values), rel=1e-12)
+    assert summary["ci95"] == pytest.approx([low, high], rel=1e-9)
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 10, 20, 33])
+def test_iqm_matches_scipy_trim_mean_and_rliable(n: int, scipy_stats: object) -> None:
+    rliable_metrics = pytest.importorskip("rliable.metrics")
+    values = np.random.default_rng(n).normal(size=(n, 3))
+    assert iqm(values) == pytest.approx(scipy_stats.trim_mean(values, 0.25, axis=None))
+    assert iqm(values) == pytest.approx(rliable_metrics.aggregate_iqm(values))
+    np.testing.assert_allclose(iqm(values, axis=0), scipy_stats.trim_mean(values, 0.25, axis=0))
+
+
+@pytest.mark.parametrize(("n", "m"), [(1, 1), (3, 5), (10, 10), (20, 7)])
+def test_probability_of_improvement_matches_rliable_and_mann_whitney(
+    n: int, m: int, scipy_stats: object
+) -> None:
+    rliable_metrics = pytest.importorskip("rliable.metrics")
+    rng = np.random.default_rng(n * 100 + m)
+    x = np.round(rng.normal(0.3, 1.0, size=n), 1)  # rounded: ties count one half
+    y = np.round(rng.normal(0.0, 1.0, size=m), 1)
+    p = probability_of_improvement(x, y, reps=10)["p"]
+    assert p == pytest.approx(rliable_metrics.probability_of_improvement(x[:, None], y[:, None]))
+    u = scipy_stats.mannwhitneyu(x, y, alternative="two-sided").statistic
+    assert p == pytest.approx(u / (n * m))
+
+
+def _rliable_interval(data: dict, func: object, reps: int) -> tuple[object, object]:
+    library = pytest.importorskip("rliable.library")
+    with pytest.warns(FutureWarning):  # arch's notice about RandomState, not ours
+        return library.get_interval_estimates(
+            data, func, reps=reps, random_state=np.random.RandomState(0)
+        )
+
+
+def test_bootstrap_intervals_agree_with_rliable() -> None:
+    """Both are percentile bootstraps over runs (rliable: StratifiedBootstrap and
+    StratifiedIndependentBootstrap from arch; sopta: numpy). Their random draws differ, so the
+    bounds agree within Monte Carlo error: here 3000 resamples each, tolerances of a quarter
+    of the spread of the runs."""
+    rliable_metrics = pytest.importorskip("rliable.metrics")
+    rng = np.random.default_rng(5)
+    scores = rng.normal(size=(12, 6)) + np.linspace(0.0, 2.0, 6)
+    curve = iqm_curve(scores, reps=3000, seed=1)
+
+    def per_episode_iqm(runs: np.ndarray) -> np.ndarray:
+        return np.array([rliable_metrics.aggregate_iqm(runs[..., e]) for e in range(6)])
+
+    points, intervals = _rliable_interval({"c": scores[:, None, :]}, per_episode_iqm, 3000)
+    np.testing.assert_allclose(curve.point, points["c"], rtol=1e-12)
+    np.testing.assert_allclose(curve.low, intervals["c"][0], atol=0.25)
+    np.testing.assert_allclose(curve.high, intervals["c"][1], atol=0.25)
+    assert np.all(curve.low <= curve.point) and np.all(curve.point <= curve.high)
+
+    x, y = rng.normal(0.4, 1.0, size=12), rng.normal(0.0, 1.0, size=10)
+    ours = probability_of_improvement(x, y, reps=3000, seed=1)
+    points, intervals = _rliable_interval(
+        {"xy": (x[:, None], y[:, None])}, rliable_metrics.probability_of_improvement, 3000
+    )
+    assert ours["p"] == pytest.approx(float(points["xy"]))
+    assert ours["ci95"] == pytest.approx(np.ravel(intervals["xy"]).tolist(), abs=0.04)
