@@ -1,11 +1,14 @@
-"""A third-party plugin, built and installed as a real distribution, works like a built-in.
+"""A third-party distribution with one plugin of every kind, built and installed for real,
+works like the built-ins: listed, validated, checked by the conformance kit, run by `sopta run`.
 
-The plugin's files are the ones docs/plugins.md shows, extracted from the page, so the guide
-is tested too."""
+Its files are the ones docs/plugins.md shows, extracted from the page, so the guide is tested
+too: every code block with ``file=NAME`` is a file of the distribution (or the experiment),
+and every plain ``python`` block runs."""
 
 from __future__ import annotations
 
 import json
+import os
 import re
 import subprocess
 import sys
@@ -16,7 +19,15 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 DOC = ROOT / "docs" / "plugins.md"
-DIST = "sopta-fixed-steps"
+DIST = "sopta-gridroom"
+COMPONENTS = {
+    ("world", "grid_room"),
+    ("explorer", "wander"),
+    ("feature_learner", "kmeans"),
+    ("control_law", "fixed_steps"),
+    ("learner", "q_learning"),
+    ("runner", "threads"),
+}
 
 
 def doc_blocks() -> tuple[dict[str, str], list[str]]:
@@ -48,8 +59,6 @@ def installed_plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]
     files, _ = doc_blocks()
     project = tmp_path_factory.mktemp("plugin")
     for name, body in files.items():
-        if name.endswith(".yaml"):
-            continue
         target = project / name
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_text(body, encoding="utf-8")
@@ -65,66 +74,69 @@ def installed_plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]
         subprocess.run([*pip, "uninstall", "-y", DIST], check=False, capture_output=True)
 
 
-def test_the_guide_contains_a_complete_plugin() -> None:
+def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
     files, snippets = doc_blocks()
-    assert {"pyproject.toml", "sopta_fixed_steps/__init__.py", "fixed_steps.yaml"} <= set(files)
-    assert snippets, "the testing example is missing"
+    modules = {"world", "explorer", "features", "control_law", "learner", "runner", "__init__"}
+    assert {f"sopta_gridroom/{m}.py" for m in modules} <= set(files)
+    assert {"pyproject.toml", "gridroom.yaml"} <= set(files)
+    assert len(snippets) == 2, "the testing examples are missing"
+    text = DOC.read_text(encoding="utf-8")
+    for heading in ("A world", "An explorer", "A feature learner", "A control law", "A learner"):
+        assert f"## {heading}\n" in text
+    # every abstract method of every interface is in the guide's tables
+    import sopta
+
+    interfaces = (sopta.World, sopta.Explorer, sopta.FeatureLearner, sopta.ControlLaw)
+    for interface in (*interfaces, sopta.Learner, sopta.Runner, sopta.Sensor):
+        for method in sorted(getattr(interface, "__abstractmethods__", ())):
+            assert f"`{method}" in text, f"{interface.__name__}.{method} is not documented"
 
 
-def test_plugin_appears_in_sopta_plugins(installed_plugin: Path) -> None:
+def test_the_components_appear_in_sopta_plugins(installed_plugin: Path) -> None:
     result = _sopta("plugins", "--json")
     assert result.returncode == 0, result.stderr
-    rows = json.loads(result.stdout)
-    mine = [r for r in rows if r["name"] == "fixed_steps"]
-    assert mine == [
-        {
-            "kind": "control_law",
-            "name": "fixed_steps",
-            "provider": DIST,
-            "version": "0.1.0",
-            "plugin": "fixed_steps",
-            "description": "repeat the option's primitive n times",
-            "conflict": None,
-        }
-    ]
+    rows = [r for r in json.loads(result.stdout) if r["provider"] == DIST]
+    assert {(r["kind"], r["name"]) for r in rows} == COMPONENTS
+    for row in rows:
+        assert row["version"] == "0.1.0" and row["plugin"] == "gridroom"
+        assert row["conflict"] is None and row["description"]
 
 
-def test_yaml_selecting_the_plugin_validates_and_bad_values_are_located(
+def test_every_component_passes_the_conformance_kit(installed_plugin: Path) -> None:
+    _, snippets = doc_blocks()
+    result = subprocess.run(
+        [sys.executable, "-c", snippets[0]], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:
+    _, snippets = doc_blocks()
+    result = subprocess.run(
+        [sys.executable, "-c", snippets[1]], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_experiment_validates_runs_and_bad_values_are_located(
     installed_plugin: Path, tmp_path: Path
 ) -> None:
     files, _ = doc_blocks()
-    config = files["fixed_steps.yaml"].replace(
-        "extends: paper.yaml", f"extends: {ROOT / 'configs' / 'paper.yaml'}"
-    )
-    good = tmp_path / "fixed_steps.yaml"
-    good.write_text(config, encoding="utf-8")
-    result = _sopta("validate", str(good))
+    config = tmp_path / "gridroom.yaml"
+    config.write_text(files["gridroom.yaml"], encoding="utf-8")
+    result = _sopta("validate", str(config))
     assert result.returncode == 0, result.stderr
     bad = tmp_path / "bad.yaml"
-    bad.write_text(config.replace("n: 10", "n: 0"), encoding="utf-8")
+    bad.write_text(files["gridroom.yaml"].replace("n: 2}", "n: 0}"), encoding="utf-8")
     result = _sopta("validate", str(bad))
     assert result.returncode == 2
-    assert f"{bad}:7: agent.actions.laws.0.n: Input should be greater than 0" in result.stderr
-    assert "Traceback" not in result.stderr
-
-
-def test_plugin_component_is_constructed_and_runs(installed_plugin: Path) -> None:
-    _, snippets = doc_blocks()
-    code = "\n".join(
-        [
-            "import sopta",
-            "registry = sopta.get_registry()",
-            "component = registry.get('control_law', 'fixed_steps')",
-            "law = registry.build('control_law', component.spec.config_model(n=4))",
-            "print(type(law).__name__, law.n)",
-            *snippets,
-        ]
-    )
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=False
-    )
-    assert result.returncode == 0, result.stderr
-    assert result.stdout.strip() == "FixedSteps 4"
+    assert f"{bad}:13: agent.actions.laws.0.n: Input should be greater than 0" in result.stderr
+    out = tmp_path / "out"
+    run = _sopta("run", str(config), "--out", str(out), "--quiet")
+    assert run.returncode == 0, run.stderr
+    summary = json.loads((out / "summary.json").read_text())
+    assert set(summary["conditions"]) == {"primitive", "options"}
+    assert all(c["runs"] == 2 and c["episodes"] == 20 for c in summary["conditions"].values())
 
 
 def test_disabling_autoload_hides_the_plugin(installed_plugin: Path) -> None:
@@ -132,7 +144,7 @@ def test_disabling_autoload_hides_the_plugin(installed_plugin: Path) -> None:
         "import sopta, json; r = sopta.Registry.load();"
         "print(json.dumps(sorted(r.components('control_law'))))"
     )
-    env = {**__import__("os").environ, "SOPTA_DISABLE_PLUGIN_AUTOLOAD": "1"}
+    env = {**os.environ, "SOPTA_DISABLE_PLUGIN_AUTOLOAD": "1"}
     result = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=False, env=env
     )
@@ -142,7 +154,7 @@ def test_disabling_autoload_hides_the_plugin(installed_plugin: Path) -> None:
         [
             sys.executable,
             "-c",
-            "import sopta; r = sopta.Registry.load(['fixed_steps']);"
+            "import sopta; r = sopta.Registry.load(['gridroom']);"
             "print(sorted(r.components('control_law')))",
         ],
         capture_output=True,
