@@ -44,34 +44,49 @@ def doc_blocks() -> tuple[dict[str, str], list[str]]:
     return files, snippets
 
 
-def _sopta(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess[str]:
+SITE: dict[str, str] = {}
+
+
+def _env(**extra: str) -> dict[str, str]:
+    """The environment in which the plugin is installed: its own site directory on the path."""
+    return {**os.environ, "PYTHONPATH": SITE["path"], **extra}
+
+
+def _python(code: str, **extra: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env=_env(**extra), check=False
+    )
+
+
+def _sopta(*args: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         [str(Path(sys.executable).with_name("sopta")), *args],
         capture_output=True,
         text=True,
-        cwd=cwd,
+        env=_env(),
         check=False,
     )
 
 
 @pytest.fixture(scope="module")
 def installed_plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]:
+    """pip-installs the distribution into a directory of its own (``--target``), so that
+    parallel test workers never see each other's install and the venv is left untouched."""
     files, _ = doc_blocks()
     project = tmp_path_factory.mktemp("plugin")
     for name, body in files.items():
         target = project / name
         target.parent.mkdir(parents=True, exist_ok=True)
         target.write_text(body, encoding="utf-8")
+    site = tmp_path_factory.mktemp("site")
     pip = [sys.executable, "-m", "pip", "--disable-pip-version-check", "-q"]
     subprocess.run(
-        [*pip, "install", "--no-deps", "--no-build-isolation", str(project)],
+        [*pip, "install", "--no-deps", "--no-build-isolation", "--target", str(site), str(project)],
         check=True,
         capture_output=True,
     )
-    try:
-        yield project
-    finally:
-        subprocess.run([*pip, "uninstall", "-y", DIST], check=False, capture_output=True)
+    SITE["path"] = str(site)
+    yield project
 
 
 def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
@@ -104,17 +119,13 @@ def test_the_components_appear_in_sopta_plugins(installed_plugin: Path) -> None:
 
 def test_every_component_passes_the_conformance_kit(installed_plugin: Path) -> None:
     _, snippets = doc_blocks()
-    result = subprocess.run(
-        [sys.executable, "-c", snippets[0]], capture_output=True, text=True, check=False
-    )
+    result = _python(snippets[0])
     assert result.returncode == 0, result.stderr
 
 
 def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:
     _, snippets = doc_blocks()
-    result = subprocess.run(
-        [sys.executable, "-c", snippets[1]], capture_output=True, text=True, check=False
-    )
+    result = _python(snippets[1])
     assert result.returncode == 0, result.stderr
 
 
@@ -144,22 +155,12 @@ def test_disabling_autoload_hides_the_plugin(installed_plugin: Path) -> None:
         "import sopta, json; r = sopta.Registry.load();"
         "print(json.dumps(sorted(r.components('control_law'))))"
     )
-    env = {**os.environ, "SOPTA_DISABLE_PLUGIN_AUTOLOAD": "1"}
-    result = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, check=False, env=env
-    )
+    result = _python(code, SOPTA_DISABLE_PLUGIN_AUTOLOAD="1")
     assert result.returncode == 0, result.stderr
     assert json.loads(result.stdout) == []
-    explicit = subprocess.run(
-        [
-            sys.executable,
-            "-c",
-            "import sopta; r = sopta.Registry.load(['gridroom']);"
-            "print(sorted(r.components('control_law')))",
-        ],
-        capture_output=True,
-        text=True,
-        check=False,
-        env=env,
+    explicit = _python(
+        "import sopta; r = sopta.Registry.load(['gridroom']);"
+        "print(sorted(r.components('control_law')))",
+        SOPTA_DISABLE_PLUGIN_AUTOLOAD="1",
     )
     assert explicit.stdout.strip() == "['fixed_steps']", explicit.stderr

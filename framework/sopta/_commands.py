@@ -19,7 +19,7 @@ from ._store import ResultsStore, read_json
 from ._summary import format_summary
 from ._warnings import point_warnings_at
 
-__all__ = ["compare_cli", "plot_cli", "run_experiment_cli"]
+__all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli"]
 
 
 def run_experiment_cli(args: argparse.Namespace) -> int:
@@ -112,9 +112,9 @@ def _number(value: float | None, spec: str = ".1f") -> str:
     return format(value, spec) if value is not None and _known(value) else "n/a"
 
 
-def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
-    import json
-
+def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
+    """The data of ``sopta compare``: each condition's final return (mean, se, ci95), runs and
+    greedy statistics, and the probability of improvement of every pair of conditions."""
     from ._stats import probability_of_improvement
 
     rows: list[dict[str, Any]] = []
@@ -141,11 +141,18 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
         for b in labels[i + 1 :]:
             poi = probability_of_improvement(finals[a], finals[b], reps=2000, seed=0)
             pairs.append({"a": a, "b": b, **poi})
+    return {"conditions": rows, "probability_of_improvement": pairs}
+
+
+def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
+    import json
+
+    data = compare_runs(dirs)
+    rows, pairs = data["conditions"], data["probability_of_improvement"]
     if as_json:
         from ._store import finite_json
 
-        data = finite_json({"conditions": rows, "probability_of_improvement": pairs})
-        print(json.dumps(data, indent=2, allow_nan=False))
+        print(json.dumps(finite_json(data), indent=2, allow_nan=False))
         return 0
     from rich.console import Console
     from rich.table import Table

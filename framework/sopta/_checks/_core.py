@@ -15,12 +15,15 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
+
 from .._errors import SoptaError
 from .._interfaces import BuildContext
 from .._records import ComponentConfig, ComponentSpec
 
 __all__ = [
     "CheckResult",
+    "bad_state_files",
     "ConformanceError",
     "ContractWarning",
     "Maker",
@@ -99,6 +102,25 @@ def expect_soptaerror(call: Callable[[], object], what: str) -> str | None:
     except Exception as exc:
         return f"{what} raised {type(exc).__name__}: {exc} (expected sopta.SoptaError)"
     return f"{what} was accepted (expected sopta.SoptaError)"
+
+
+def bad_state_files(root: Path, good: Path, *, foreign_kind: str) -> list[tuple[str, Path]]:
+    """Files a ``load`` must refuse, made in ``root`` from a good state file ``good``: half of
+    it, bytes that are no state file, a valid state of ``foreign_kind``, and a missing file."""
+    from .._state_io import save_state
+
+    truncated = root / "truncated.npz"
+    truncated.write_bytes(good.read_bytes()[: max(1, good.stat().st_size // 2)])
+    garbage = root / "garbage.npz"
+    garbage.write_bytes(b"not a sopta state file" * 10)
+    foreign = root / "foreign.npz"
+    save_state(foreign, kind=foreign_kind, name="fake", arrays={"values": np.zeros((2, 2))})
+    return [
+        ("a truncated file", truncated),
+        ("a file that is not a sopta state", garbage),
+        (f"a {foreign_kind}'s state", foreign),
+        ("a missing file", root / "missing.npz"),
+    ]
 
 
 def maker_for(

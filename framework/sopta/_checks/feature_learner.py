@@ -12,8 +12,7 @@ import numpy as np
 from .._errors import SoptaError
 from .._interfaces import BuildContext, FeatureLearner, FloatArray
 from .._records import ComponentSpec
-from .._state_io import save_state
-from ._core import Maker, Skip, expect, expect_built, expect_soptaerror
+from ._core import Maker, Skip, bad_state_files, expect, expect_built, expect_soptaerror
 
 __all__ = ["default_samples", "feature_learner_checks"]
 
@@ -265,18 +264,7 @@ class _FeatureChecks:
             root = Path(tmp)
             good = root / "good.npz"
             learner.save(good)
-            truncated = root / "truncated.npz"
-            truncated.write_bytes(good.read_bytes()[: max(1, good.stat().st_size // 2)])
-            garbage = root / "garbage.npz"
-            garbage.write_bytes(b"not a sopta state file" * 10)
-            foreign = root / "learner.npz"
-            save_state(foreign, kind="learner", name="fake", arrays={"q": np.zeros((2, 2))})
-            for what, path in (
-                ("a truncated file", truncated),
-                ("a file that is not a sopta state", garbage),
-                ("a learner's (not a feature learner's) state", foreign),
-                ("a missing file", root / "missing.npz"),
-            ):
+            for what, path in bad_state_files(root, good, foreign_kind="learner"):
                 problems.append(self._refused(learner, path, f"loading {what}"))
         found = [p for p in problems if p is not None]
         expect(not found, "; ".join(found))

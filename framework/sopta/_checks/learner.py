@@ -10,8 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from .._interfaces import BuildContext, Learner, State
-from .._state_io import save_state
-from ._core import Maker, expect, expect_built, expect_soptaerror
+from ._core import Maker, bad_state_files, expect, expect_built, expect_soptaerror
 
 __all__ = ["learner_checks"]
 
@@ -183,21 +182,8 @@ class _LearnerChecks:
             root = Path(tmp)
             good = root / "good.npz"
             learner.save(good)
-            truncated = root / "truncated.npz"
-            truncated.write_bytes(good.read_bytes()[: max(1, good.stat().st_size // 2)])
-            foreign = root / "features.npz"
-            save_state(
-                foreign,
-                kind="feature_learner",
-                name="fake",
-                arrays={"prototypes": np.zeros((2, 2))},
-            )
             target = self.fresh()
-            for what, path in (
-                ("a truncated file", truncated),
-                ("a feature learner's state", foreign),
-                ("a missing file", root / "missing.npz"),
-            ):
+            for what, path in bad_state_files(root, good, foreign_kind="feature_learner"):
                 problems.append(_refused(target, path, f"Learner.load({what})"))
         found = [p for p in problems if p is not None]
         expect(not found, "; ".join(found))

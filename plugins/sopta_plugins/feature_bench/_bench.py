@@ -23,7 +23,6 @@ whether or not a target is met.
 
 from __future__ import annotations
 
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -31,6 +30,7 @@ import numpy as np
 import sopta
 from sopta import FloatArray, IntArray
 from sopta.bench import BenchRecord, Rate, measure, ratio_record
+from sopta.testing import RecordingFeatureLearner
 
 __all__ = ["collect_tmaze_scans", "measure_feature_learners", "run_features_benchmark"]
 
@@ -38,39 +38,6 @@ FULL_SCANS = 20_000
 QUICK_SCANS = 2_000
 LOOKUP_SCANS = 1_000
 MINISOM_VERSION = "2.3.6"
-
-
-class _ScanRecorder(sopta.FeatureLearner):
-    """Keeps every sensation the explorer feeds it, in order (it learns nothing)."""
-
-    def __init__(self, dim: int) -> None:
-        self.dim = dim
-        self.batches: list[FloatArray] = []
-
-    @property
-    def n_units(self) -> int:
-        return 0
-
-    @property
-    def max_units(self) -> int:
-        return 0
-
-    @property
-    def prototypes(self) -> FloatArray:
-        return np.zeros((0, self.dim))
-
-    def partial_fit(self, samples: FloatArray) -> None:
-        self.batches.append(np.array(samples, dtype=np.float64))
-
-    def winner(self, x: FloatArray) -> int:
-        raise sopta.SoptaError("the scan recorder has no units")
-
-    def save(self, path: str | Path) -> None:
-        raise sopta.SoptaError("the scan recorder cannot be saved")
-
-    @classmethod
-    def load(cls, path: str | Path) -> _ScanRecorder:
-        raise sopta.SoptaError("the scan recorder cannot be loaded")
 
 
 def _config(kind: str, name: str, **values: Any) -> sopta.ComponentConfig:
@@ -92,7 +59,7 @@ def collect_tmaze_scans(n: int, seed: int = 0) -> FloatArray:
     explorer = registry.build(
         "explorer", _config("explorer", "random_walk", steps=n, restart_every=500, min_coverage=0)
     )
-    recorder = _ScanRecorder(world.observation_size)
+    recorder = RecordingFeatureLearner(world.observation_size)
     explorer.explore(world, recorder, np.random.default_rng(seed))
     return np.concatenate(recorder.batches)[:n]
 
