@@ -24,6 +24,8 @@ KIND_HOOKS: dict[str, str] = {
     "runner": "sopta_runners",
     "causal_map": "sopta_causal_maps",
 }
+#: every hook a plugin may implement
+HOOK_NAMES: tuple[str, ...] = (*KIND_HOOKS.values(), "sopta_benchmarks")
 
 
 @hookspec

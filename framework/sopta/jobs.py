@@ -1,8 +1,9 @@
-"""Helpers for runner plugins: run a job so that its failure travels back as text, and keep
-worker processes to a fixed number of threads.
+"""``sopta.jobs``: helpers for runner plugins.
 
-Public (``sopta.run_job``, ``sopta.JobFailure``, ``sopta.limit_threads``, ...) so that every
-runner (local pool, Ray, a third party's) reports failures and sizes its workers the same way.
+Run a job so that its failure travels back as text (:func:`run_job`, :class:`JobFailure`), and
+keep worker processes to a fixed number of threads (:func:`limit_threads`,
+:data:`THREAD_ENV_VARS`, :func:`available_cores`), so that every runner (local pool, Ray, a
+third party's) reports failures and sizes its workers the same way.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from ._errors import SoptaError
+from ._warnings import point_warnings_at_env
 
 __all__ = ["THREAD_ENV_VARS", "JobFailure", "available_cores", "limit_threads", "run_job"]
 
@@ -46,7 +48,9 @@ class JobFailure:
 
 
 def run_job(fn: Callable[[Any], Any], item: Any) -> Any:
-    """``fn(item)``; an exception comes back as a :class:`JobFailure` with its traceback."""
+    """``fn(item)``; an exception comes back as a :class:`JobFailure` with its traceback.
+    Warnings point at the user's config when ``sopta run`` said which it is."""
+    point_warnings_at_env()
     try:
         return fn(item)
     except Exception as exc:  # reported to the caller with its traceback
