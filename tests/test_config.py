@@ -122,7 +122,7 @@ def test_an_extends_cycle_is_reported(tmp_path: Path, registry: sopta.Registry) 
             "x.yaml:8: agent.feature_learner.type: unknown feature_learner type 'kohonen'; "
             "known: fixed_prototypes, other_features",
         ),
-        (("runs: 2", "runs: two"), "x.yaml:2: runs: Input should be a valid integer"),
+        (("runs: 2", "runs: two"), "x.yaml:2: runs: expected an integer, got the string 'two'"),
         (("name: demo", "name: demo\nbogus: 1"), "x.yaml:2: bogus: unknown key"),
         (
             ("primitive: {agent.actions.type: primitive}", "primitive: {agent.actions.type: prim}"),

@@ -5,7 +5,7 @@ tests) and never from the private ``sopta._*`` modules.
 """
 
 from ._bench import measure_rate, ratio_record
-from ._errors import ConfigError, PluginError, SoptaError
+from ._errors import ConfigError, ConfigFieldError, PluginError, SoptaError
 from ._hookspecs import hookimpl, hookspec
 from ._inputs import checked_input, checked_samples
 from ._interfaces import (
@@ -37,10 +37,11 @@ from ._prototype_kernels import (
     squared_distances,
     two_smallest,
 )
-from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec
+from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec, ConfigModel
 from ._registry import ENTRY_POINT_GROUP, Registry, get_registry
 from ._state_io import atomic_write_bytes, load_state, save_state
 from ._version import __version__
+from ._yaml import parse_yaml_text
 
 __all__ = [
     "ENTRY_POINT_GROUP",
@@ -54,6 +55,8 @@ __all__ = [
     "ComponentConfig",
     "ComponentSpec",
     "ConfigError",
+    "ConfigFieldError",
+    "ConfigModel",
     "ControlLaw",
     "ControlLawOption",
     "ExplorationReport",
@@ -88,6 +91,7 @@ __all__ = [
     "nearest_two",
     "nearest_unit",
     "nearest_units",
+    "parse_yaml_text",
     "ratio_record",
     "run_job",
     "save_state",

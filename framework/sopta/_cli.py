@@ -33,7 +33,19 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, help="results directory (default runs/<name>)")
     run.add_argument("--runner", help="runner type to use instead of the config's (local, ray)")
     run.add_argument("--workers", type=int, help="local runner: number of worker processes")
-    run.add_argument("--resume", action="store_true", help="finish an interrupted run in --out")
+    again = run.add_mutually_exclusive_group()
+    again.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted run in --out (redoing anything that does not verify), or "
+        "re-summarise a finished one",
+    )
+    again.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start afresh in --out: the results already there are moved aside to "
+        "OUT.replaced-<time> (never deleted)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress display")
 
     validate = sub.add_parser("validate", help="validate config files (exit 0 only if all are)")
@@ -141,12 +153,16 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _validate(files: Sequence[Path], overrides: Sequence[str]) -> int:
+    """Load each file and build what is cheap (worlds and their maps, explorers, feature
+    learners, control laws): a config that validates starts without a configuration error."""
     from ._config import load_experiment
+    from ._preflight import check_experiment
 
     failures = 0
     for path in files:
         try:
             experiment = load_experiment(path, overrides)
+            check_experiment(experiment)
         except SoptaError as exc:
             failures += 1
             print(f"{exc}", file=sys.stderr)

@@ -23,10 +23,10 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Union
 
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, create_model
+from pydantic import BaseModel, Field, ValidationError, create_model
 
 from ._errors import ConfigError, PluginError
-from ._records import ComponentConfig
+from ._records import ComponentConfig, ConfigModel
 from ._registry import Registry, get_registry
 from ._yaml import SourceMap, load_yaml_file, parse_yaml_text
 
@@ -38,8 +38,9 @@ __all__ = [
 ]
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+class _Strict(ConfigModel):
+    """The core's own sections: the same rules as every plugin's (finite floats, strict
+    numbers, no unknown keys)."""
 
 
 class PrimitiveActions(_Strict):
@@ -327,6 +328,10 @@ class ResolvedExperiment:
     registry: Registry
     path: Path | None
     raw: dict[str, Any] = field(default_factory=dict)
+    #: condition -> where each key of its agent came from (paths relative to ``agent``)
+    sources: dict[str, SourceMap] = field(default_factory=dict)
+    #: where the experiment came from, for errors that no key explains
+    origin: str = ""
 
     @property
     def name(self) -> str:
@@ -380,12 +385,38 @@ def _format_errors(
         message = error["msg"]
         if error["type"] == "extra_forbidden":
             message = "unknown key (not a field of this section)"
+        elif error["type"] in ("int_type", "float_type", "bool_type"):
+            wanted = {
+                "int_type": "an integer",
+                "float_type": "a number",
+                "bool_type": "true or false",
+            }
+            message = f"expected {wanted[error['type']]}, got {_shown(error.get('input'))}"
+        elif error["type"] == "finite_number":
+            message = (
+                f"must be a finite number, got {error.get('input')!r} "
+                "(NaN and infinity are refused)"
+            )
         elif error["type"] == "union_tag_invalid":
             ctx = error.get("ctx", {})
             dotted += ".type"
             message = f"unknown type {ctx.get('tag')!r}; known: {ctx.get('expected_tags')}"
         lines.append(f"{where}: {dotted}: {message}{suffix}")
     return "\n".join(lines)
+
+
+def _shown(value: Any) -> str:
+    """A value as the user wrote it in YAML (true, 'text', 2.5)."""
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return f"the string {value!r}"
+        # YAML 1.1 reads 1e5 (no dot) as a string
+        return f"the string {value!r} (write a number with a dot, e.g. 1.0e+5, or no quotes)"
+    return f"{type(value).__name__} {value!r}"
 
 
 def _check_types(data: Any, registry: Registry, sources: SourceMap, fallback: str) -> None:
@@ -454,6 +485,7 @@ def resolve(
         config = config.model_copy(update={"name": path.stem if path else "experiment"})
     base_agent = data.get("agent", {})
     conditions: dict[str, Any] = {}
+    condition_sources: dict[str, SourceMap] = {}
     raw_conditions = data.get("conditions") or {"default": {}}
     for name, overrides in raw_conditions.items():
         where = sources.get(("conditions", name), origin)
@@ -474,6 +506,10 @@ def resolve(
             copy.deepcopy(base_agent), expanded.get("agent", {}), agent_sources, cond_sources
         )
         _check_types({"agent": merged}, registry, _prefix(agent_sources, ("agent",)), where)
+        condition_sources[name] = {
+            **_prefix(agent_sources, ("agent",)),
+            (): sources.get(("agent",), where),
+        }
         try:
             conditions[name] = models.agent.model_validate(merged)
         except ValidationError as exc:
@@ -482,7 +518,13 @@ def resolve(
             )
             raise ConfigError(message) from None
     return ResolvedExperiment(
-        config=config, conditions=conditions, registry=registry, path=path, raw=data
+        config=config,
+        conditions=conditions,
+        registry=registry,
+        path=path,
+        raw=data,
+        sources=condition_sources,
+        origin=origin,
     )
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "PluginError", "SoptaError"]
+__all__ = ["ConfigError", "ConfigFieldError", "PluginError", "SoptaError"]
 
 
 class SoptaError(Exception):
@@ -11,6 +11,22 @@ class SoptaError(Exception):
 
 class ConfigError(SoptaError):
     """A config file or override is invalid; the message says file:line and the dotted path."""
+
+
+class ConfigFieldError(ConfigError):
+    """A component refuses a value of its own config section while it is built.
+
+    Raised by factories for what a field-by-field model cannot check (a start pose inside a
+    wall, a map file that is not a valid polygon). ``field`` is the dotted path inside the
+    component's section (``start``, ``laser.beams``); the experiment loader turns it into
+    ``config-file:line: agent.world.start: detail``. ``detail`` may name a file and line of
+    its own (the map file that holds the bad polygon).
+    """
+
+    def __init__(self, field: str, detail: str) -> None:
+        super().__init__(f"{field}: {detail}")
+        self.field = field
+        self.detail = detail
 
 
 class PluginError(SoptaError):

@@ -2,23 +2,80 @@
 
 from __future__ import annotations
 
+import types
+import typing
 from collections.abc import Callable
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, Strict
 
-__all__ = ["BenchRecord", "BenchmarkSpec", "ComponentConfig", "ComponentSpec"]
+__all__ = ["BenchRecord", "BenchmarkSpec", "ComponentConfig", "ComponentSpec", "ConfigModel"]
 
 
-class ComponentConfig(BaseModel):
+class ConfigModel(BaseModel):
+    """Base of every config model: the sections of an experiment file and what they nest.
+
+    - unknown keys are refused and instances are frozen;
+    - every float field refuses NaN and infinity (a NaN heading gives NaN returns, an
+      infinite radius ends every episode at once); a field that means to accept them says so
+      with ``Field(allow_inf_nan=True)``;
+    - scalars are strict: an integer field takes only integers (``runs: true`` or
+      ``runs: "3"`` is refused, not read as 1 or 3), a float field only numbers, a boolean
+      field only ``true``/``false``.
+
+    Nested sections of a component (a start pose, a sensor) subclass this too, so that the
+    rules hold at every depth.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @classmethod
+    def __pydantic_init_subclass__(cls, **kwargs: Any) -> None:
+        super().__pydantic_init_subclass__(**kwargs)
+        # pydantic's lax mode reads true as 1 and "3" as 3: make scalar fields strict
+        changed = False
+        for info in cls.__pydantic_fields__.values():
+            if _is_scalar(info.annotation) and not any(
+                isinstance(m, Strict) for m in info.metadata
+            ):
+                info.metadata.append(Strict())
+                changed = True
+        if changed:
+            cls.model_rebuild(force=True)
+
+
+def _members(annotation: Any) -> tuple[Any, ...]:
+    """The alternatives of a union (``int | None`` -> int, None), Annotated unwrapped."""
+    origin = typing.get_origin(annotation)
+    if origin is typing.Annotated:
+        return _members(typing.get_args(annotation)[0])
+    if origin is typing.Union or origin is types.UnionType:
+        return tuple(m for arg in typing.get_args(annotation) for m in _members(arg))
+    return (annotation,)
+
+
+def _is_scalar(annotation: Any) -> bool:
+    """int, float or bool, optionally ``| None`` (strict mode would refuse a list for a tuple
+    field, so containers keep pydantic's default)."""
+    members = {m for m in _members(annotation) if m is not type(None)}
+    return bool(members) and (members <= {int, float} or members == {bool})
+
+
+class ComponentConfig(ConfigModel):
     """Base of every component's config section.
 
     Subclasses declare ``type: Literal["<name>"] = "<name>"`` and their parameters with
-    defaults and descriptions (``Field(description=...)``); unknown keys are refused.
+    defaults and descriptions (``Field(description=...)``); unknown keys are refused, float
+    fields refuse NaN and infinity, and numbers are strict (see :class:`ConfigModel`).
     """
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    def input_files(self, config_dir: Path) -> list[Path]:
+        """Files this section makes the component read (a map file, say), resolved against
+        ``config_dir``. Their content is part of the experiment's identity: a results
+        directory refuses to resume when one of them changed. Default: none."""
+        return []
 
 
 @dataclass(frozen=True, slots=True)

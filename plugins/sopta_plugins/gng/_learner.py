@@ -19,6 +19,9 @@ __all__ = ["GrowingNeuralGas"]
 #: version of the saved-state layout below (bump on incompatible changes)
 STATE_VERSION = 1
 _FLOAT64 = np.dtype(np.float64)
+#: most memory a loaded network may allocate: a file with no units states its ``dim`` without
+#: storing a single prototype of that size, so the size it implies is bounded here
+_MAX_LOADED_BYTES = 1 << 30
 
 
 class GrowingNeuralGas(sopta.FeatureLearner):
@@ -221,6 +224,8 @@ class GrowingNeuralGas(sopta.FeatureLearner):
         """Read a network written by :meth:`save`; anything inconsistent raises SoptaError."""
         arrays, meta = sopta.load_state(path, kind="feature_learner", name="gng")
         where = f"{path}: gng state"
+        if not isinstance(meta.get("config"), dict):
+            raise sopta.SoptaError(f"{where}: field 'config' must be an object")
         if meta.get("state_version") != STATE_VERSION:
             raise sopta.SoptaError(
                 f"{where} has layout version {meta.get('state_version')!r}, "
@@ -236,6 +241,14 @@ class GrowingNeuralGas(sopta.FeatureLearner):
             ages = _array(arrays, "edge_ages", np.int64, where)
         except ValidationError as exc:
             raise sopta.SoptaError(f"{where} has an invalid config: {exc}") from None
+        # the network allocates dim x max_nodes prototypes and max_nodes^2 edge ages
+        implied = 8 * (dim * config.max_nodes + config.max_nodes**2 + 2 * config.max_nodes)
+        if dim < 1 or implied > _MAX_LOADED_BYTES:
+            raise sopta.SoptaError(
+                f"{where}: field 'dim' = {dim} is not a usable input dimension (a network of "
+                f"max_nodes {config.max_nodes} would need {implied} bytes; at most "
+                f"{_MAX_LOADED_BYTES} are allowed)"
+            )
         n = len(errors)
         if prototypes.shape != (n, dim) or ages.shape != (n, n) or n > config.max_nodes:
             raise sopta.SoptaError(

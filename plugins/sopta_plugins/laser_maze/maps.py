@@ -22,6 +22,7 @@ segments, same walls).
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,8 +30,7 @@ from typing import Any
 
 import numpy as np
 import shapely
-import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import Field, ValidationError
 from shapely.geometry import MultiPolygon, Point, Polygon
 from shapely.geometry.polygon import orient
 from shapely.validation import explain_validity
@@ -52,10 +52,13 @@ __all__ = [
 BUILTIN_MAP_DIR = Path(__file__).resolve().parent / "maps"
 
 
-class StartPose(BaseModel):
-    """A start pose: position in metres, heading in degrees (0 = east, counter-clockwise)."""
+#: largest coordinate (metres) a map, start or goal may use: a map is at most 2000 km across;
+#: beyond that, squared distances in the ray caster lose every digit of a robot's step
+MAX_COORDINATE = 1e6
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+
+class StartPose(sopta.ConfigModel):
+    """A start pose: position in metres, heading in degrees (0 = east, counter-clockwise)."""
 
     x: float = Field(description="x in metres")
     y: float = Field(description="y in metres")
@@ -66,18 +69,14 @@ class StartPose(BaseModel):
         return np.array([self.x, self.y, math.radians(self.heading_deg)])
 
 
-class Goal(BaseModel):
+class Goal(sopta.ConfigModel):
     """A goal point in metres."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     x: float = Field(description="x in metres")
     y: float = Field(description="y in metres")
 
 
-class _MapFile(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
-
+class _MapFile(sopta.ConfigModel):
     name: str | None = None
     description: str = ""
     boundary: list[tuple[float, float]] | None = None
@@ -99,6 +98,7 @@ class MapGeometry:
         start: start pose (x, y, theta) or None when the map file gives none.
         goal: goal (x, y) or None.
         description: free text from the map file.
+        where: ``file:line`` of the map file's ``start`` and ``goal`` keys, when it has them.
     """
 
     name: str
@@ -108,6 +108,7 @@ class MapGeometry:
     start: np.ndarray | None
     goal: np.ndarray | None
     description: str = ""
+    where: dict[str, str] = field(default_factory=dict)
     bounds: tuple[float, float, float, float] = field(init=False)
 
     def __post_init__(self) -> None:
@@ -127,18 +128,28 @@ class MapGeometry:
         distance = float(self.free.boundary.distance(point))
         return distance if self.free.covers(point) else -distance
 
-    def check_pose(self, x: float, y: float, radius: float, what: str) -> None:
-        """Raise SoptaError unless a disc of ``radius`` at (x, y) fits in the free space."""
+    def pose_problem(self, x: float, y: float, radius: float) -> str | None:
+        """Why a disc of ``radius`` at (x, y) does not fit in the free space, or None."""
+        if not (abs(x) <= MAX_COORDINATE and abs(y) <= MAX_COORDINATE):
+            return (
+                f"({x:g}, {y:g}) is outside the map {self.name!r} (coordinates beyond "
+                f"+-{MAX_COORDINATE:g} m)"
+            )
         clearance = self.clearance(x, y)
         if clearance < 0:
-            raise sopta.SoptaError(
-                f"{self.source}: {what} ({x:g}, {y:g}) is outside the free space"
-            )
+            return f"({x:g}, {y:g}) is outside the free space of the map {self.name!r}"
         if clearance < radius:
-            raise sopta.SoptaError(
-                f"{self.source}: {what} ({x:g}, {y:g}) is {clearance:.3f} m from a wall, closer "
-                f"than the robot radius {radius:g} m"
+            return (
+                f"({x:g}, {y:g}) is {clearance:.3f} m from a wall of the map {self.name!r}, "
+                f"closer than the robot radius {radius:g} m"
             )
+        return None
+
+    def check_pose(self, x: float, y: float, radius: float, what: str) -> None:
+        """Raise SoptaError unless a disc of ``radius`` at (x, y) fits in the free space."""
+        problem = self.pose_problem(x, y, radius)
+        if problem is not None:
+            raise sopta.SoptaError(f"{self.where.get(what, self.source)}: {what} {problem}")
 
     def same_part(self, a: tuple[float, float], b: tuple[float, float]) -> bool:
         """Whether points a and b lie in the same connected part of the free space."""
@@ -170,7 +181,9 @@ def resolve_map_path(spec: str, config_dir: Path | None = None) -> Path:
 
 
 def load_map(spec: str | Path, config_dir: Path | None = None) -> MapGeometry:
-    """Load and validate a map: a built-in name, or a ``.yaml``/``.yml``/``.wkt`` file."""
+    """Load and validate a map: a built-in name, or a ``.yaml``/``.yml``/``.wkt`` file.
+
+    Every error names the map file and, for YAML maps, the line of the key at fault."""
     path = resolve_map_path(str(spec), config_dir)
     source = str(path)
     try:
@@ -179,41 +192,58 @@ def load_map(spec: str | Path, config_dir: Path | None = None) -> MapGeometry:
         raise sopta.SoptaError(f"{source}: cannot read map: {exc}") from None
     if path.suffix.lower() == ".wkt":
         return _from_wkt(text, source, name=path.stem, description="")
-    try:
-        raw = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise sopta.SoptaError(f"{source}: not valid YAML: {exc}") from None
+    raw, lines = sopta.parse_yaml_text(text, source)  # YAML errors name the line
     if not isinstance(raw, dict):
-        raise sopta.SoptaError(f"{source}: a map file must be a YAML mapping")
+        raise sopta.SoptaError(f"{lines.get((), source)}: a map file must be a YAML mapping")
     try:
         data = _MapFile.model_validate(raw)
     except ValidationError as exc:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in err['loc']) or 'map'}: {err['msg']}" for err in exc.errors()
-        )
-        raise sopta.SoptaError(f"{source}: invalid map: {problems}") from None
+        raise sopta.SoptaError(_map_errors(exc, lines, source)) from None
     name = data.name or path.stem
     start = data.start.pose if data.start is not None else None
     goal = np.array([data.goal.x, data.goal.y]) if data.goal is not None else None
+    where = {key: lines[(key,)] for key in ("start", "goal") if (key,) in lines}
     if data.wkt is not None:
         if data.boundary is not None or data.obstacles:
             raise sopta.SoptaError(
-                f"{source}: give either 'wkt' or 'boundary'/'obstacles', not both"
+                f"{lines.get(('wkt',), source)}: give either 'wkt' or 'boundary'/'obstacles', "
+                "not both"
             )
-        return _from_wkt(
-            data.wkt, source, name=name, description=data.description, start=start, goal=goal
+        geometry = _from_wkt(
+            data.wkt,
+            lines.get(("wkt",), source),
+            name=name,
+            description=data.description,
+            start=start,
+            goal=goal,
         )
-    if data.boundary is None:
+    elif data.boundary is None:
         raise sopta.SoptaError(f"{source}: a map needs 'boundary' (a polygon) or 'wkt'")
-    return map_from_polygons(
-        data.boundary,
-        data.obstacles,
-        name=name,
-        source=source,
-        start=start,
-        goal=goal,
-        description=data.description,
-    )
+    else:
+        geometry = map_from_polygons(
+            data.boundary,
+            data.obstacles,
+            name=name,
+            source=source,
+            start=start,
+            goal=goal,
+            description=data.description,
+            lines=lines,
+        )
+    return dataclasses.replace(geometry, source=source, where=where)
+
+
+def _map_errors(exc: ValidationError, lines: dict[tuple, str], source: str) -> str:
+    """One ``file:line: key: message`` per pydantic error of a map file."""
+    problems = []
+    for err in exc.errors():
+        loc = tuple(err["loc"])
+        at = next((lines[loc[:n]] for n in range(len(loc), 0, -1) if loc[:n] in lines), source)
+        message = err["msg"]
+        if err["type"] == "finite_number":
+            message = f"must be a finite number, got {err.get('input')!r}"
+        problems.append(f"{at}: {'.'.join(str(p) for p in loc) or 'map'}: {message}")
+    return "; ".join(problems)
 
 
 def map_from_polygons(
@@ -225,13 +255,20 @@ def map_from_polygons(
     start: np.ndarray | None = None,
     goal: np.ndarray | None = None,
     description: str = "",
+    lines: dict[tuple, str] | None = None,
 ) -> MapGeometry:
-    """Build a map from a boundary polygon and obstacle polygons (vertex lists or shapely)."""
-    outer = _polygon(boundary, source, "boundary")
-    holes = [_polygon(obstacle, source, f"obstacle {i}") for i, obstacle in enumerate(obstacles)]
+    """Build a map from a boundary polygon and obstacle polygons (vertex lists or shapely);
+    ``lines`` (key path -> ``file:line``) locates the errors in a map file."""
+    lines = lines or {}
+    outer = _polygon(boundary, lines.get(("boundary",), source), "boundary")
+    holes = [
+        _polygon(obstacle, lines.get(("obstacles", i), source), f"obstacle {i}")
+        for i, obstacle in enumerate(obstacles)
+    ]
     for i, hole in enumerate(holes):
         if not hole.intersects(outer):
-            raise sopta.SoptaError(f"{source}: obstacle {i} lies entirely outside the boundary")
+            where = lines.get(("obstacles", i), source)
+            raise sopta.SoptaError(f"{where}: obstacle {i} lies entirely outside the boundary")
     free = outer.difference(shapely.union_all(holes)) if holes else outer
     return _finish(free, source, name=name, description=description, start=start, goal=goal)
 
@@ -278,6 +315,11 @@ def _polygon(vertices: Any, source: str, what: str) -> Polygon:
             raise sopta.SoptaError(f"{source}: {what} must be a list of [x, y] vertices")
         if not np.all(np.isfinite(coords)):
             raise sopta.SoptaError(f"{source}: {what} has a vertex that is not a finite number")
+        if np.abs(coords).max() > MAX_COORDINATE:
+            raise sopta.SoptaError(
+                f"{source}: {what} has a vertex beyond +-{MAX_COORDINATE:g} m "
+                f"({np.abs(coords).max():g})"
+            )
         if len(coords) > 1 and np.array_equal(coords[0], coords[-1]):
             coords = coords[:-1]  # an explicitly closed ring: the polygon closes itself anyway
         if len(np.unique(coords, axis=0)) < 3:
@@ -285,7 +327,8 @@ def _polygon(vertices: Any, source: str, what: str) -> Polygon:
         polygon = Polygon(coords)
     if not polygon.is_valid:
         raise sopta.SoptaError(
-            f"{source}: {what} is not a valid polygon: {explain_validity(polygon)}"
+            f"{source}: {what} is not a valid polygon: {explain_validity(polygon)} (a "
+            "boundary or obstacle must not cross itself)"
         )
     if polygon.area <= 0:
         raise sopta.SoptaError(f"{source}: {what} has zero area")

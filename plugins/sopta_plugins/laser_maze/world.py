@@ -28,12 +28,12 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 from shapely import contains_xy
 
 import sopta
 
-from .maps import Goal, MapGeometry, StartPose, load_map
+from .maps import Goal, MapGeometry, StartPose, load_map, resolve_map_path
 from .sim import AUTO_GRID_MIN_SEGMENTS, LaserSim
 
 __all__ = ["ACTION_NAMES", "LaserConfig", "LaserMazeConfig", "LaserMazeWorld", "LaserSensor"]
@@ -42,10 +42,8 @@ __all__ = ["ACTION_NAMES", "LaserConfig", "LaserMazeConfig", "LaserMazeWorld", "
 ACTION_NAMES = ("ahead", "back", "left", "right")
 
 
-class LaserConfig(BaseModel):
+class LaserConfig(sopta.ConfigModel):
     """The simulated SICK LMS rangefinder."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
 
     beams: int = Field(180, ge=1, le=4096, description="number of range readings per scan")
     fov_deg: float = Field(
@@ -116,6 +114,14 @@ class LaserMazeConfig(sopta.ComponentConfig):
         0.25, gt=0.0, description="cell side in metres of the coverage grid"
     )
 
+    def input_files(self, config_dir: Path) -> list[Path]:
+        """The map file (a built-in map is a file of the package): its content is part of the
+        experiment's identity."""
+        try:
+            return [resolve_map_path(self.map, config_dir)]
+        except sopta.SoptaError as exc:
+            raise sopta.ConfigFieldError("map", str(exc)) from None
+
     @model_validator(mode="after")
     def _turn_below_half_circle(self) -> LaserMazeConfig:
         if self.angular_speed_deg * self.dt >= 180.0:
@@ -185,23 +191,13 @@ class LaserMazeWorld(sopta.World):
         geometry: MapGeometry | None = None,
     ) -> None:
         self.config = config = config if config is not None else LaserMazeConfig()
-        self.geometry = (
-            geometry if geometry is not None else load_map(config.map, _as_path(config_dir))
-        )
-        g = self.geometry
-        start = config.start.pose if config.start is not None else g.start
-        goal = np.array([config.goal.x, config.goal.y]) if config.goal is not None else g.goal
-        if start is None or goal is None:
-            raise sopta.SoptaError(
-                f"{g.source}: the map gives no {'start' if start is None else 'goal'}; set "
-                f"'{'start' if start is None else 'goal'}' in the world config"
-            )
-        g.check_pose(float(start[0]), float(start[1]), config.robot_radius, "start")
-        g.check_pose(float(goal[0]), float(goal[1]), config.robot_radius, "goal")
-        if not g.same_part((float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))):
-            raise sopta.SoptaError(
-                f"{g.source}: the start and the goal are in separate parts of the map"
-            )
+        if geometry is None:
+            try:
+                geometry = load_map(config.map, _as_path(config_dir))
+            except sopta.SoptaError as exc:  # names the map file and line
+                raise sopta.ConfigFieldError("map", str(exc)) from None
+        self.geometry = g = geometry
+        start, goal = self._start_and_goal(config, g)
         self.start_pose = np.array([start[0], start[1], _wrap(float(start[2]))])
         self.goal = np.asarray(goal, dtype=np.float64).copy()
         laser = config.laser
@@ -236,6 +232,36 @@ class LaserMazeWorld(sopta.World):
         self._peek_rng = np.random.default_rng(seeds[1])
         self._noisy = self.sensor.noisy
         self._free_cells: tuple[np.ndarray, float, float] | None = None
+
+    @staticmethod
+    def _start_and_goal(config: LaserMazeConfig, g: MapGeometry) -> tuple[np.ndarray, np.ndarray]:
+        """The task's start pose and goal, checked against the map; a bad one is reported at
+        the config's key, or at the map file's line when it comes from the map."""
+        start = config.start.pose if config.start is not None else g.start
+        goal = np.array([config.goal.x, config.goal.y]) if config.goal is not None else g.goal
+        for what, value in (("start", start), ("goal", goal)):
+            if value is None:
+                raise sopta.ConfigFieldError(
+                    what, f"the map gives no {what} ({g.source}); set '{what}' in the world config"
+                )
+        assert start is not None and goal is not None
+        for what, value, own in (
+            ("start", start, config.start is not None),
+            ("goal", goal, config.goal is not None),
+        ):
+            problem = g.pose_problem(float(value[0]), float(value[1]), config.robot_radius)
+            if problem is not None:
+                if own:
+                    raise sopta.ConfigFieldError(what, f"{problem} ({g.source})")
+                raise sopta.ConfigFieldError(
+                    "map", f"{g.where.get(what, g.source)}: the map's {what} {problem}"
+                )
+        if not g.same_part((float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))):
+            field = "goal" if config.goal is not None else "start" if config.start else "map"
+            raise sopta.ConfigFieldError(
+                field, f"the start and the goal are in separate parts of the map {g.source}"
+            )
+        return start, goal
 
     # -- state -------------------------------------------------------------------------------
     @property

@@ -270,14 +270,19 @@ class QNetLearner(Learner):
     def load(self, path: str | Path) -> None:
         """Restore what :meth:`save` wrote. The network shapes (n_features, n_actions,
         hidden_sizes) must match; the hyper-parameters stay this learner's own."""
-        arrays, meta = load_state(path, kind="learner", name="qnet")
+        # the sizes come from this learner's config, never from the file: two networks and
+        # Adam's two moments, a full replay buffer, at most 8 bytes per number
+        n_params = sum(p.numel() for p in self.online.parameters())
+        per_transition = 2 * self.n_features + 4
+        expected = 8 * (4 * n_params + self.config.buffer_size * per_transition + self.n_features)
+        arrays, meta = load_state(path, kind="learner", name="qnet", max_bytes=expected + 65536)
         try:
             size, position = int(meta["buffer_size"]), int(meta["buffer_position"])
             counters = (int(meta["decisions"]), int(meta["gradient_steps"]), int(meta["episodes"]))
             in_episode, action = bool(meta["in_episode"]), int(meta["action"])
             rng = np.random.default_rng()
             rng.bit_generator.state = meta["rng_state"]
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise SoptaError(f"{path}: corrupted qnet metadata ({exc})") from None
         capacity = self.config.buffer_size
         if not (0 <= size <= capacity and 0 <= position < capacity and min(counters) >= 0):

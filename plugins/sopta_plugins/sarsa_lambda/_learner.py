@@ -258,8 +258,10 @@ class SarsaLambda(Learner):
         The hyper-parameters stay this learner's own (so a saved table can be evaluated with
         another epsilon, say); the schedules continue from the saved episode count.
         """
-        arrays, meta = load_state(path, kind="learner", name="sarsa_lambda")
         shape = (self.n_states, self.n_actions)
+        # the sizes come from this learner's config, never from the file
+        expected = 8 * (2 * self.n_states * self.n_actions + _UNIFORM_BLOCK) + 4096
+        arrays, meta = load_state(path, kind="learner", name="sarsa_lambda", max_bytes=expected)
         q = _checked_array(arrays, "q", shape, path)
         traces = _checked_array(arrays, "traces", shape, path)
         uniforms = _checked_array(arrays, "uniforms", (_UNIFORM_BLOCK,), path)
@@ -272,7 +274,7 @@ class SarsaLambda(Learner):
             in_episode = bool(meta["in_episode"])
             rng = np.random.default_rng()
             rng.bit_generator.state = meta["rng_state"]
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:
             raise SoptaError(f"{path}: corrupted sarsa_lambda metadata ({exc})") from None
         if episodes < 0 or not 0 <= upos <= _UNIFORM_BLOCK or upos % 2:
             raise SoptaError(f"{path}: corrupted sarsa_lambda counters")

@@ -326,7 +326,14 @@ class SelfOrganizingMap(sopta.FeatureLearner):
         dim = meta.get("dim")
         steps = meta.get("steps")
         initialised = meta.get("initialised")
-        if not isinstance(dim, int) or dim < 1 or not isinstance(steps, int) or steps < 0:
+        if (
+            not isinstance(dim, int)
+            or isinstance(dim, bool)
+            or dim < 1
+            or not isinstance(steps, int)
+            or isinstance(steps, bool)
+            or steps < 0
+        ):
             raise sopta.SoptaError(f"{where}: bad dim {dim!r} or steps {steps!r}")
         if not isinstance(initialised, bool):
             raise sopta.SoptaError(f"{where}: bad 'initialised' flag {initialised!r}")
@@ -354,9 +361,14 @@ class SelfOrganizingMap(sopta.FeatureLearner):
             raise sopta.SoptaError(f"{where} has non-finite values")
         learner = cls(config, dim)
         try:
-            learner._rng.bit_generator.state = json.loads(meta["rng_state"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise sopta.SoptaError(f"{where}: bad random-generator state ({exc})") from None
+            rng_state = meta["rng_state"]
+            if not isinstance(rng_state, str) or len(rng_state) > 4096:
+                raise ValueError("expected a short JSON string")
+            learner._rng.bit_generator.state = json.loads(rng_state)
+        except (KeyError, TypeError, ValueError, RecursionError) as exc:
+            raise sopta.SoptaError(
+                f"{where}: field 'rng_state': bad random-generator state ({exc})"
+            ) from None
         learner._wt[:] = prototypes.T
         learner._n = config.n_units if initialised else 0
         learner._t = steps
