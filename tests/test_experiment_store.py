@@ -106,15 +106,26 @@ def test_resume_refuses_a_directory_of_another_experiment(tmp_path: Path) -> Non
         run_experiment(other, out, resume=True, quiet=True)
 
 
-def test_a_partial_row_never_reaches_the_aggregate(tmp_path: Path) -> None:
+def test_a_damaged_log_never_reaches_the_aggregate(tmp_path: Path) -> None:
     from sopta._store import ResultsStore
 
     out = tmp_path / "out"
     run_experiment(_experiment(tmp_path), out, quiet=True)
     store = ResultsStore(out)
     log = store.episodes_file("options", 0)
-    log.write_text(log.read_text() + "6,99999.0,1")  # torn row, no newline
+    good = log.read_bytes()
+    log.write_bytes(good + b"6,99999.0,1")  # a torn extra row
+    with pytest.raises(sopta.SoptaError, match="episodes.csv has 7 rows, result.json says 6"):
+        store.read_episodes("options", 0)
+    ret = good.splitlines()[3].split(b",")[1]
+    log.write_bytes(good.replace(ret, b"0.0", 1))  # another return, same row count
+    with pytest.raises(sopta.SoptaError, match="does not match its sha256"):
+        store.read_episodes("options", 0)
+    log.write_bytes(good)
     assert len(store.read_episodes("options", 0)["ret"]) == 6
+    # the progress display reads a log as far as it is written
+    log.write_bytes(good + b"6,99999.0,1")
+    assert len(store.read_episodes("options", 0, complete_only=False)["ret"]) == 6
     store.result_file("options", 0).unlink()
     with pytest.raises(sopta.SoptaError, match="not complete"):
         store.read_episodes("options", 0)

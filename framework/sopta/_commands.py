@@ -30,7 +30,9 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     experiment = load_experiment(args.config, overrides)
     out = args.out or Path("runs") / experiment.name
     quiet = args.quiet or not sys.stderr.isatty()
-    summary = run_experiment(experiment, out, resume=args.resume, quiet=quiet)
+    summary = run_experiment(
+        experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite
+    )
     print(format_summary(summary))
     print(f"results in {out} (summary.json, figures/)")
     return 0

@@ -5,13 +5,17 @@ tasks, and depend only on the config and a seed.
    conditions whose world, explorer and feature learner are identical share it (the paper used
    the same feature set for both conditions);
 2. task jobs: one per (condition, run) -- load the features, learn the task for ``episodes``
-   episodes, log every episode, evaluate greedily, save the policy, write result.json last.
+   episodes, log every episode, evaluate greedily, save the policy.
+
+A job writes only into its own attempt (a temporary feature file, an attempt directory) and
+returns the sha256 of what it wrote; the driver, which holds the results directory's lock,
+checks and commits it (see ``_store``). A failing job says which job it was.
 """
 
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -21,8 +25,9 @@ from ._agent import build_agent, learn_features, run_episode, seeds_for
 from ._config import build_models, config_hash
 from ._errors import SoptaError
 from ._interfaces import FeatureLearner
+from ._preflight import verify_input_digests
 from ._registry import Registry, get_registry
-from ._store import EpisodeLog, ResultsStore, write_json
+from ._store import EpisodeLog, ResultsStore, file_sha256, write_json
 
 __all__ = ["FeatureJob", "TaskJob", "feature_hash", "feature_job", "load_features", "task_job"]
 
@@ -41,6 +46,17 @@ class FeatureJob:
     agent: dict[str, Any]
     config_dir: str
     plugins: list[str] | None
+    #: names this try's temporary feature file; committed by the driver
+    attempt: str = ""
+    #: sha256 of the input files (maps, ...), re-checked before the job reads them
+    inputs: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: the conditions that use this feature set (for messages)
+    conditions: tuple[str, ...] = ()
+
+    @property
+    def label(self) -> str:
+        used = f", used by {', '.join(self.conditions)}" if self.conditions else ""
+        return f"feature job (feature set {self.feature_hash}, run {self.run}{used})"
 
 
 @dataclass(frozen=True)
@@ -56,12 +72,30 @@ class TaskJob:
     agent: dict[str, Any]
     config_dir: str
     plugins: list[str] | None
+    #: names this try's attempt directory; committed by the driver
+    attempt: str = ""
+    inputs: dict[str, dict[str, str]] = field(default_factory=dict)
+
+    @property
+    def label(self) -> str:
+        return f"task job (condition {self.condition!r}, run {self.run})"
 
 
-def _worker_setup(plugins: list[str] | None, agent: dict[str, Any]) -> tuple[Registry, Any]:
-    registry = get_registry(plugins)
-    agent_config = build_models(registry).agent.model_validate(agent)
+def _worker_setup(job: FeatureJob | TaskJob) -> tuple[Registry, Any]:
+    verify_input_digests(job.inputs, "while the experiment was running")
+    registry = get_registry(job.plugins)
+    agent_config = build_models(registry).agent.model_validate(job.agent)
     return registry, agent_config
+
+
+def _named(job: FeatureJob | TaskJob, run: Any) -> dict[str, Any]:
+    """Run a job; any failure says which job it was (every runner shows this message)."""
+    try:
+        return dict(run(job))
+    except SoptaError as exc:
+        raise SoptaError(f"{job.label}: {exc}") from exc
+    except Exception as exc:
+        raise SoptaError(f"{job.label}: {type(exc).__name__}: {exc}") from exc
 
 
 def load_features(registry: Registry, agent_config: Any, path: Path) -> FeatureLearner:
@@ -75,14 +109,23 @@ def load_features(registry: Registry, agent_config: Any, path: Path) -> FeatureL
 
 
 def feature_job(job: FeatureJob) -> dict[str, Any]:
-    registry, agent_config = _worker_setup(job.plugins, job.agent)
+    """Explore and train the feature learner; save it to this attempt's file."""
+    return _named(job, _feature_job)
+
+
+def _feature_job(job: FeatureJob) -> dict[str, Any]:
+    registry, agent_config = _worker_setup(job)
     store = ResultsStore(Path(job.out))
     seeds = seeds_for(job.seed, job.run)
     start = time.perf_counter()
     features, report = learn_features(
         agent_config, registry, Path(job.config_dir), seeds["features"]
     )
-    features.save(store.feature_file(job.feature_hash, job.run))
+    if job.attempt:
+        target = store.feature_attempt_file(job.feature_hash, job.run, job.attempt)
+    else:
+        target = store.feature_file(job.feature_hash, job.run)
+    features.save(target)
     info = {
         "run": job.run,
         "steps": report.steps,
@@ -93,13 +136,21 @@ def feature_job(job: FeatureJob) -> dict[str, Any]:
         "units": features.n_units,
         "quantization_error": None,
         "wall_s": time.perf_counter() - start,
+        "sha256": file_sha256(target),
     }
-    write_json(store.feature_report_file(job.feature_hash, job.run), info)
+    if not job.attempt:
+        write_json(store.feature_report_file(job.feature_hash, job.run), info)
     return info
 
 
 def task_job(job: TaskJob) -> dict[str, Any]:
-    registry, agent_config = _worker_setup(job.plugins, job.agent)
+    """Learn the task over the run's features; log, evaluate and save into this attempt's
+    directory, and return the result with the sha256 of every file written."""
+    return _named(job, _task_job)
+
+
+def _task_job(job: TaskJob) -> dict[str, Any]:
+    registry, agent_config = _worker_setup(job)
     store = ResultsStore(Path(job.out))
     seeds = seeds_for(job.seed, job.run)
     start = time.perf_counter()
@@ -107,14 +158,17 @@ def task_job(job: TaskJob) -> dict[str, Any]:
     agent = build_agent(
         agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
     )
-    run_dir = store.reset_run(job.condition, job.run)
+    attempt = job.attempt or "direct"
+    run_dir = store.begin_run(job.condition, job.run, attempt)
     rng = np.random.default_rng(seeds["world"])
     returns = []
-    with EpisodeLog(store.episodes_file(job.condition, job.run)) as log:
+    files: dict[str, str] = {}
+    with EpisodeLog(run_dir / "episodes.csv") as log:
         for episode in range(job.episodes):
             record = run_episode(agent, rng, episode=episode)
             returns.append(record.ret)
             log.append(record.row())
+    files["episodes.csv"] = log.sha256
     greedy: dict[str, Any] | None = None
     if job.greedy:
         record = run_episode(
@@ -136,8 +190,10 @@ def task_job(job: TaskJob) -> dict[str, Any]:
                 "options": record.option_names,
             },
         )
+        files["greedy.json"] = file_sha256(run_dir / "greedy.json")
     suffix = getattr(agent.learner, "file_suffix", ".npz")
     agent.learner.save(run_dir / f"policy{suffix}")
+    files[f"policy{suffix}"] = file_sha256(run_dir / f"policy{suffix}")
     window = returns[-job.final_window :]
     result = {
         "condition": job.condition,
@@ -146,6 +202,9 @@ def task_job(job: TaskJob) -> dict[str, Any]:
         "final_return": float(np.mean(window)),
         "greedy": greedy,
         "wall_s": time.perf_counter() - start,
+        "episodes_rows": log.rows,
+        "files": files,
     }
-    write_json(store.result_file(job.condition, job.run), result)
+    if not job.attempt:
+        store.commit_run(job.condition, job.run, attempt, result)
     return result

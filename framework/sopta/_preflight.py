@@ -17,7 +17,6 @@ after one of them changed.
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 from typing import Any
@@ -29,18 +28,10 @@ from ._errors import ConfigError, ConfigFieldError, SoptaError
 from ._interfaces import BuildContext, World
 from ._records import ComponentConfig
 from ._registry import Registry
+from ._store import file_sha256
 from ._yaml import SourceMap
 
-__all__ = ["check_experiment", "file_digest", "input_digests", "verify_input_digests"]
-
-
-def file_digest(path: Path) -> str:
-    """sha256 of a file's bytes, as hex."""
-    digest = hashlib.sha256()
-    with Path(path).open("rb") as handle:
-        for block in iter(lambda: handle.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
+__all__ = ["check_experiment", "input_digests", "verify_input_digests"]
 
 
 def _components(model: Any, path: tuple[str | int, ...]) -> list[tuple[tuple, ComponentConfig]]:
@@ -98,7 +89,7 @@ def input_digests(experiment: ResolvedExperiment) -> dict[str, dict[str, str]]:
     digests: dict[str, dict[str, str]] = {}
     for where, file in _input_files(experiment):
         try:
-            sha = file_digest(file)
+            sha = file_sha256(file)
         except OSError as exc:
             raise SoptaError(f"{file}: cannot read input file named by {where}: {exc}") from None
         digests[_key(file, experiment.config_dir)] = {
@@ -114,7 +105,7 @@ def verify_input_digests(digests: dict[str, dict[str, str]], when: str) -> None:
     for name, entry in digests.items():
         path = Path(entry["path"])
         try:
-            sha = file_digest(path)
+            sha = file_sha256(path)
         except OSError:
             sha = "missing"
         if sha != entry["sha256"]:

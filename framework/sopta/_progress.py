@@ -54,8 +54,8 @@ class Progress:
                 if self.store.run_done(condition, run):
                     done_episodes += self.episodes
                     continue
-                path = self.store.episodes_file(condition, run)
-                if not path.is_file():
+                path = self.store.live_episodes_file(condition, run)
+                if path is None:
                     continue
                 try:
                     log = self.store.read_episodes(condition, run, complete_only=False)
