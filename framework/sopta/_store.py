@@ -186,6 +186,9 @@ class ResultsStore:
         self.lock = DirectoryLock(self.root)
         #: feature sets and runs committed through this object
         self.commits = 0
+        #: the config hash of the experiment this store is open for; stamped into every
+        #: committed result, and a result with another stamp does not verify
+        self.identity: str | None = None
         self._verified: dict[tuple[str, int], tuple[Any, str | None]] = {}
 
     # -- experiment-level -----------------------------------------------------------------
@@ -222,6 +225,7 @@ class ResultsStore:
             raise
 
     def _open_locked(self, meta: dict[str, Any], *, resume: bool, overwrite: bool) -> bool:
+        self.identity = meta["config_hash"]
         if self._entries() and overwrite:
             self._move_aside()
         if not self._entries():
@@ -238,14 +242,38 @@ class ResultsStore:
             if not isinstance(existing, dict):
                 raise SoptaError(f"{self.experiment_file}: not a JSON object")
         except SoptaError as exc:
+            if resume and self._stamped_by(meta["config_hash"]):
+                write_json(self.experiment_file, meta)
+                print(
+                    f"sopta: rewrote the damaged {self.experiment_file}: every result in "
+                    f"{self.root} was committed by this experiment",
+                    file=sys.stderr,
+                )
+                return True
             raise SoptaError(
-                f"{exc}: experiment.json identifies the experiment, so sopta cannot tell what "
-                f"{self.root} holds; restore it, or pass --overwrite to move these results "
-                "aside, or choose another --out"
+                f"{exc}: experiment.json identifies the experiment, and not every result in "
+                f"{self.root} says it belongs to this one; restore the file, or pass "
+                "--overwrite to move these results aside, or choose another --out"
             ) from None
         if not resume:
             raise SoptaError(self._occupied_message(existing, meta))
         _check_same_experiment(self.root, existing, meta)
+        return True
+
+    def _stamped_by(self, identity: str) -> bool:
+        """Whether every committed result and feature report in the directory carries
+        ``identity`` (so the directory provably holds that experiment)."""
+        stamped = [
+            *self.root.glob("conditions/*/run-*/result.json"),
+            *self.root.glob("features/*/run-*.json"),
+        ]
+        for path in stamped:
+            try:
+                record = read_json(path)
+            except SoptaError:
+                continue  # damaged: redone on resume, whatever it said
+            if not isinstance(record, dict) or record.get("experiment_hash") != identity:
+                return False
         return True
 
     def _occupied_message(self, existing: dict[str, Any], meta: dict[str, Any]) -> str:
@@ -261,8 +289,8 @@ class ResultsStore:
             what = f"experiment {name!r} with another config"
             resume = "--resume is refused there"
         return (
-            f"{self.root} is not empty: it holds {what}. To run again: {resume}; --out DIR writes a "
-            f"new directory; --overwrite moves these results aside to "
+            f"{self.root} is not empty: it holds {what}. To run again: {resume}; --out DIR "
+            "writes a new directory; --overwrite moves these results aside to "
             f"{self.root.name}.replaced-<time> and starts afresh"
         )
 
@@ -342,6 +370,8 @@ class ResultsStore:
             return f"{report_file.name} is corrupted"
         if not isinstance(report, dict) or not isinstance(report.get("sha256"), str):
             return f"{report_file.name} records no sha256 of the feature file"
+        if self.identity is not None and report.get("experiment_hash") != self.identity:
+            return f"{report_file.name} was committed by another experiment"
         if not feature_file.is_file():
             return f"{feature_file.name} is missing"
         if file_sha256(feature_file) != report["sha256"]:
@@ -365,7 +395,10 @@ class ResultsStore:
                 f"{staged}: the feature file of run {run} is missing or not what its job wrote"
             )
         os.replace(staged, self.feature_file(feature_hash, run))
-        write_json(self.feature_report_file(feature_hash, run), report)
+        write_json(
+            self.feature_report_file(feature_hash, run),
+            {**report, "experiment_hash": self.identity},
+        )
         self.commits += 1
 
     def discard_features(self, feature_hash: str, run: int) -> None:
@@ -417,7 +450,7 @@ class ResultsStore:
                 f"{staged}: run {run} of condition {condition!r} is not what its job wrote: "
                 f"{problem}"
             )
-        write_json(staged / "result.json", result)
+        write_json(staged / "result.json", {**result, "experiment_hash": self.identity})
         final = self.run_dir(condition, run)
         if final.exists():
             shutil.rmtree(final)
@@ -448,6 +481,8 @@ class ResultsStore:
                 result = None
             if not isinstance(result, dict):
                 problem = "result.json is corrupted"
+            elif self.identity is not None and result.get("experiment_hash") != self.identity:
+                problem = "result.json was committed by another experiment"
             else:
                 problem = _files_problem(directory, result)
         if stamp is not None:

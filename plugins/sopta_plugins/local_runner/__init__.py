@@ -7,8 +7,16 @@ that already runs numba or torch threads can deadlock. Each worker is limited to
 ``threads_per_worker`` BLAS/OpenMP/numba/torch threads so that N workers do not oversubscribe N
 cores. Results are handed to ``on_result`` in the calling process as each job finishes; the
 first failing job stops the map: pending jobs are cancelled, running ones are terminated, and a
-:class:`sopta.SoptaError` carries the job's index and traceback. Ctrl-C does the same and
-re-raises KeyboardInterrupt.
+:class:`sopta.SoptaError` carries the job's index (and its ``label``, when the item has one)
+and traceback. Ctrl-C does the same and re-raises KeyboardInterrupt.
+
+Workers never outlive the process that started them: each arms Linux's parent-death signal
+(SIGKILL) and also watches its parent's pid, so killing only the main process (kill -9, the
+OOM killer) ends the workers within a fraction of a second instead of letting them run the
+queued jobs. While workers are being spawned, SIGINT is blocked for the children and a
+Ctrl-C in the parent is handled right after the spawn, never in its middle: a Ctrl-C then
+stops the map like any other, without "Fatal Python error" or spawn tracebacks from
+half-started workers.
 
 A job's result depends only on its item (the runner passes nothing else), so serial, pool and
 Ray runs of the same items give identical results.
@@ -21,6 +29,9 @@ import multiprocessing
 import os
 import pickle
 import signal
+import sys
+import threading
+import time
 import traceback
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
@@ -62,10 +73,43 @@ class LocalRunnerConfig(sopta.ComponentConfig):
 
 
 # -- what runs in a worker ------------------------------------------------------------------
-def _init_worker(threads: int) -> None:
-    """Pool initializer: the parent handles Ctrl-C; cap torch threads if torch is loaded."""
+def _init_worker(threads: int, parent_pid: int | None = None) -> None:
+    """Pool initializer: the parent handles Ctrl-C; the worker dies with its parent; cap torch
+    threads if torch is loaded."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})  # blocked while spawned
+    _die_with_parent(parent_pid)
     sopta.limit_threads(threads)
+
+
+_PR_SET_PDEATHSIG = 1
+
+
+def _die_with_parent(parent_pid: int | None) -> None:
+    """End this process as soon as the one that started it ends, however it ends.
+
+    Linux delivers SIGKILL on the parent's death once ``prctl(PR_SET_PDEATHSIG)`` is armed;
+    elsewhere (and with ``forkserver``, whose server is the parent) a daemon thread notices
+    that the parent pid changed. A parent that died before either was armed is caught by
+    comparing the parent pid with the one the pool was started from (``spawn``)."""
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            libc.prctl(_PR_SET_PDEATHSIG, int(signal.SIGKILL), 0, 0, 0)
+        except (OSError, AttributeError):  # no prctl: the watcher below still works
+            pass
+    parent = os.getppid()
+    if parent_pid is not None and parent != parent_pid:
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _watch_parent(parent: int) -> None:
+    while os.getppid() == parent:
+        time.sleep(0.2)
+    os._exit(1)
 
 
 def _check_picklable(fn: Callable[..., Any], items: list[Any]) -> None:
@@ -101,6 +145,41 @@ def _thread_env(threads: int) -> Iterator[None]:
                 os.environ.pop(name, None)
             else:
                 os.environ[name] = value
+
+
+@contextlib.contextmanager
+def _spawn_shield() -> Iterator[None]:
+    """While workers are spawned: children start with SIGINT blocked (a Ctrl-C sent to the
+    process group cannot interrupt their interpreter start-up or the unpickling of their
+    instructions), and the parent's own SIGINT/SIGTERM handlers run after the spawn, not in
+    the middle of writing a child's instructions."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    received: list[signal.Signals] = []
+
+    def defer(signum: int, frame: object) -> None:
+        received.append(signal.Signals(signum))
+
+    handlers = {sig: signal.signal(sig, defer) for sig in (signal.SIGINT, signal.SIGTERM)}
+    mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, mask)  # a pending Ctrl-C arrives: deferred
+        for sig, handler in handlers.items():
+            signal.signal(sig, handler)
+        if received:
+            handler = handlers[received[0]]
+            if callable(handler):
+                handler(received[0], None)
+            elif handler != signal.SIG_IGN:
+                raise KeyboardInterrupt
+
+
+def _label(item: Any) -> str:
+    label = getattr(item, "label", None)
+    return f" ({label})" if isinstance(label, str) else ""
 
 
 _WORKER_DIED = (
@@ -171,11 +250,12 @@ class LocalRunner(sopta.Runner):
             return self._pool
         self._terminate_pool()
         context = multiprocessing.get_context(self.start_method)
+        parent = os.getpid() if self.start_method == "spawn" else None
         self._pool = ProcessPoolExecutor(
             max_workers=size,
             mp_context=context,
             initializer=_init_worker,
-            initargs=(self.threads_per_worker,),
+            initargs=(self.threads_per_worker, parent),
         )
         self._pool_size = size
         return self._pool
@@ -189,7 +269,7 @@ class LocalRunner(sopta.Runner):
         futures: dict[Future[Any], int] = {}
         try:
             # workers are spawned on demand by submit: they inherit the thread limits
-            with _thread_env(self.threads_per_worker):
+            with _thread_env(self.threads_per_worker), _spawn_shield():
                 for index, item in enumerate(items):
                     try:
                         futures[pool.submit(sopta.run_job, fn, item)] = index
@@ -200,7 +280,7 @@ class LocalRunner(sopta.Runner):
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
                 for future in sorted(done, key=futures.__getitem__):  # stable order per batch
                     index = futures[future]
-                    result = self._result_of(future, index, total)
+                    result = self._result_of(future, index, total, _label(items[index]))
                     on_result(index, result)
         except BaseException:
             # the first error (a job's, on_result's or Ctrl-C) stops everything: terminate what
@@ -209,14 +289,14 @@ class LocalRunner(sopta.Runner):
             raise
 
     @staticmethod
-    def _result_of(future: Future[Any], index: int, total: int) -> Any:
+    def _result_of(future: Future[Any], index: int, total: int, label: str = "") -> Any:
         try:
             result = future.result()
         except BrokenProcessPool:
-            raise sopta.SoptaError(f"job {index} of {total}: {_WORKER_DIED}") from None
+            raise sopta.SoptaError(f"job {index} of {total}{label}: {_WORKER_DIED}") from None
         except Exception as exc:  # e.g. the job's result could not be pickled
             raise sopta.SoptaError(
-                f"job {index} of {total} ran but its result could not be returned: "
+                f"job {index} of {total}{label} ran but its result could not be returned: "
                 f"{type(exc).__name__}: {exc}"
             ) from exc
         if isinstance(result, sopta.JobFailure):
