@@ -91,7 +91,7 @@ def input_digests(experiment: ResolvedExperiment) -> dict[str, dict[str, str]]:
         try:
             sha = file_sha256(file)
         except OSError as exc:
-            raise SoptaError(f"{file}: cannot read input file named by {where}: {exc}") from None
+            raise SoptaError(f"{file}: cannot read input file named in {where}: {exc}") from None
         digests[_key(file, experiment.config_dir)] = {
             "sha256": sha,
             "field": where,
@@ -110,7 +110,7 @@ def verify_input_digests(digests: dict[str, dict[str, str]], when: str) -> None:
             sha = "missing"
         if sha != entry["sha256"]:
             raise SoptaError(
-                f"{path}: input file {name} (named by {entry['field']}) changed {when} "
+                f"{path}: input file {name} (named in {entry['field']}) changed {when} "
                 f"(sha256 {entry['sha256'][:12]} -> {sha[:12]}); results made from two versions "
                 "of an input would be mixed"
             )
@@ -142,49 +142,70 @@ def _build(
         ) from exc
 
 
-def _check_condition(
-    experiment: ResolvedExperiment, name: str, agent: Any, sources: SourceMap
-) -> None:
-    registry = experiment.registry
-    config_dir = experiment.config_dir
-    fallback = sources.get((), experiment.origin)
-    suffix = f" (in condition {name!r})" if len(experiment.conditions) > 1 else ""
-    try:
-        world = _build(
-            registry,
-            "world",
-            agent.world,
-            BuildContext(config_dir=config_dir),
-            ("agent", "world"),
-            sources,
-            fallback,
-        )
-        if not isinstance(world, World):
-            raise ConfigError(
-                f"{_where(sources, ('agent', 'world'), fallback)}: agent.world: "
-                f"{agent.world.type!r} did not build a sopta.World"
+class _Checker:
+    """Builds each distinct section once; an error names the condition only when the section
+    is not the same in every condition."""
+
+    def __init__(self, experiment: ResolvedExperiment) -> None:
+        self.experiment = experiment
+        self.built: dict[tuple[str, str, int | None], Any] = {}
+
+    def _shared(self, path: tuple[str | int, ...]) -> bool:
+        values = set()
+        for agent in self.experiment.conditions.values():
+            node: Any = agent
+            for part in path[1:]:
+                if isinstance(part, int):
+                    node = node[part] if isinstance(node, list) and part < len(node) else None
+                else:
+                    node = getattr(node, part, None)
+            values.add(node.model_dump_json() if isinstance(node, BaseModel) else repr(node))
+        return len(values) <= 1
+
+    def build(
+        self, name: str, kind: str, section: Any, path: tuple[str | int, ...], size: int | None
+    ) -> Any:
+        key = (kind, section.model_dump_json(), size)
+        if key in self.built:
+            return self.built[key]
+        experiment = self.experiment
+        sources = experiment.sources.get(name, {})
+        ctx = BuildContext(config_dir=experiment.config_dir, observation_size=size)
+        try:
+            component = _build(
+                experiment.registry,
+                kind,
+                section,
+                ctx,
+                path,
+                sources,
+                sources.get((), experiment.origin),
             )
-        ctx = BuildContext(config_dir=config_dir, observation_size=world.observation_size)
+        except ConfigError as exc:
+            if len(experiment.conditions) > 1 and not self._shared(path):
+                raise ConfigError(f"{exc} (in condition {name!r})") from None
+            raise
+        self.built[key] = component
+        return component
+
+    def check(self, name: str, agent: Any) -> None:
+        world = self.build(name, "world", agent.world, ("agent", "world"), None)
+        if not isinstance(world, World):
+            where = _where(
+                self.experiment.sources.get(name, {}), ("agent", "world"), self.experiment.origin
+            )
+            raise ConfigError(f"{where}: agent.world: {agent.world.type!r} did not build a World")
+        size = world.observation_size
         for kind in ("explorer", "feature_learner"):
-            _build(registry, kind, getattr(agent, kind), ctx, ("agent", kind), sources, fallback)
-        laws = getattr(agent.actions, "laws", None) or []
-        for index, law in enumerate(laws):
-            path = ("agent", "actions", "laws", index)
-            _build(registry, "control_law", law, ctx, path, sources, fallback)
-    except ConfigError as exc:
-        raise ConfigError(f"{exc}{suffix}") from None
+            self.build(name, kind, getattr(agent, kind), ("agent", kind), size)
+        for index, law in enumerate(getattr(agent.actions, "laws", None) or []):
+            self.build(name, "control_law", law, ("agent", "actions", "laws", index), size)
 
 
 def check_experiment(experiment: ResolvedExperiment) -> None:
     """Build each condition's world, explorer, feature learner and control laws; raise a
-    ConfigError (file:line: dotted.path: detail) for the first that refuses its config.
-    Conditions with identical agents are checked once."""
-    checked: set[str] = set()
+    ConfigError (file:line: dotted.path: detail) for the first that refuses its config."""
+    checker = _Checker(experiment)
     for name, agent in experiment.conditions.items():
-        key = agent.model_dump_json()
-        if key in checked:
-            continue
-        checked.add(key)
-        sources = experiment.sources.get(name, {})
-        _check_condition(experiment, name, agent, sources)
+        checker.check(name, agent)
     input_digests(experiment)  # every input file is readable

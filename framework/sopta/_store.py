@@ -550,7 +550,7 @@ def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str,
                 detail = f"{change} by {field}"
             else:
                 detail = (
-                    f"(named by {new.get('field')}) changed since the experiment started "
+                    f"(named in {new.get('field')}) changed since the experiment started "
                     f"(sha256 {str(old_sha)[:12]} -> {str(new_sha)[:12]})"
                 )
             raise SoptaError(

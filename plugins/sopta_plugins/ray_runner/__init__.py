@@ -10,7 +10,13 @@ alone.
 Each item becomes one task reserving ``num_cpus`` CPUs; results reach ``on_result`` in the
 calling process as tasks finish (``ray.wait``). The first failing job stops the map: the other
 tasks are cancelled (``ray.cancel(force=True)``) and a :class:`sopta.SoptaError` carries the
-job's index and traceback. Ctrl-C does the same and re-raises KeyboardInterrupt.
+job's index (and its ``label``, when the item has one) and traceback. Ctrl-C does the same and
+re-raises KeyboardInterrupt.
+
+A local Ray started here is fate-shared with this process (for what ``ray.init`` starts, Ray
+arms the parent-death signal, or runs a reaper process where it cannot), so its workers end
+when this process is killed; and nothing a Ray worker writes is trusted before the caller has
+checked and committed it.
 
 On a cluster, ``fn`` must be importable on every node (sopta and the plugins installed there)
 and anything a job writes (the results directory) must be on a filesystem all nodes share.
@@ -171,7 +177,8 @@ class RayRunner(sopta.Runner):
                 done, pending = ray.wait(pending, num_returns=1)
                 for ref in done:
                     index = index_of[ref]
-                    on_result(index, self._result_of(ref, index, total))
+                    label = getattr(items[index], "label", None)
+                    on_result(index, self._result_of(ref, index, total, label))
         except BaseException:
             for ref in pending:  # the first error stops every other job
                 try:
@@ -180,20 +187,20 @@ class RayRunner(sopta.Runner):
                     pass
             raise
 
-    def _result_of(self, ref: Any, index: int, total: int) -> Any:
+    def _result_of(self, ref: Any, index: int, total: int, label: str | None = None) -> Any:
         ray = self._ray
+        job = f"job {index} of {total}" + (f" ({label})" if isinstance(label, str) else "")
         try:
             result = ray.get(ref)
         except ray.exceptions.RayTaskError as exc:  # failed outside fn, e.g. unpickling the item
             raise sopta.SoptaError(
-                f"job {index} of {total} failed in Ray before or after running the job (the job's "
+                f"{job} failed in Ray before or after running the job (the job's "
                 "function and items must be importable on every Ray worker: installed, in the "
                 f"working directory, or shipped with init_kwargs.runtime_env): {_plain(str(exc))}"
             ) from None
         except ray.exceptions.RayError as exc:  # worker or node died, out of memory, ...
             raise sopta.SoptaError(
-                f"job {index} of {total}: Ray could not run it ({type(exc).__name__}): "
-                f"{_plain(str(exc))}"
+                f"{job}: Ray could not run it ({type(exc).__name__}): {_plain(str(exc))}"
             ) from None
         if isinstance(result, sopta.JobFailure):
             raise result.as_error(index, total)
