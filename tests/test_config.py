@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Literal
 
 import pytest
+from pydantic import Field, ValidationError
 
 import fake_plugin
 import sopta
@@ -166,3 +168,88 @@ def test_the_schema_is_assembled_from_the_plugins(registry: sopta.Registry) -> N
     schema = build_models(registry).experiment.model_json_schema()
     text = str(schema)
     assert "fixed_prototypes" in text and "other_features" in text and "corridor" in text
+
+
+# -- every config model: finite floats, strict scalars (issue 12, item 5) ----------------------
+class Pose(sopta.ConfigModel):
+    """A nested section: subclasses sopta.ConfigModel to get the same rules."""
+
+    x: float
+
+
+class ThirdPartyConfig(sopta.ComponentConfig):
+    """What a plugin author writes: nothing about NaN or strictness."""
+
+    type: Literal["third_party"] = "third_party"
+    rate: float = Field(0.5, gt=0.0)
+    steps: int = Field(10, ge=1)
+    enabled: bool = True
+    limit: float | None = None
+    sizes: tuple[int, ...] = (4, 4)
+    unbounded: float = Field(1.0, allow_inf_nan=True)
+    pose: Pose = Field(default_factory=lambda: Pose(x=0.0))
+
+
+@pytest.mark.parametrize(
+    ("values", "message"),
+    [
+        ({"rate": float("nan")}, "Input should be a finite number"),
+        ({"rate": float("inf")}, "Input should be a finite number"),
+        ({"limit": -float("inf")}, "Input should be a finite number"),
+        ({"pose": {"x": float("nan")}}, "Input should be a finite number"),
+        ({"steps": True}, "Input should be a valid integer"),
+        ({"steps": "3"}, "Input should be a valid integer"),
+        ({"steps": 3.0}, "Input should be a valid integer"),
+        ({"rate": "0.5"}, "Input should be a valid number"),
+        ({"rate": True}, "Input should be a valid number"),
+        ({"enabled": 1}, "Input should be a valid boolean"),
+        ({"enabled": "yes"}, "Input should be a valid boolean"),
+    ],
+)
+def test_a_plugins_config_refuses_non_finite_and_loose_values(
+    values: dict[str, object], message: str
+) -> None:
+    with pytest.raises(ValidationError, match=message):
+        ThirdPartyConfig.model_validate(values)
+
+
+def test_a_plugins_config_keeps_what_is_valid() -> None:
+    config = ThirdPartyConfig.model_validate(
+        {"rate": 2, "steps": 3, "sizes": [1, 2], "unbounded": float("inf"), "pose": {"x": 1}}
+    )
+    assert config.rate == 2.0 and isinstance(config.rate, float)
+    assert config.sizes == (1, 2)  # lists still make tuples (YAML has no tuples)
+    assert config.unbounded == float("inf")  # a field may opt in to infinity
+    # a dumped config validates again (what workers do with the job's agent)
+    assert ThirdPartyConfig.model_validate(config.model_dump(mode="json")) == config
+
+
+@pytest.mark.parametrize(
+    ("edit", "expected"),
+    [
+        (("runs: 2", "runs: true"), "x.yaml:2: runs: expected an integer, got the boolean true"),
+        (("episodes: 3", "episodes: 3.0"), "x.yaml:3: episodes: expected an integer, got float"),
+        (
+            ("length: 6", "length: '6'"),
+            "x.yaml:5: agent.world.length: expected an integer, got the string '6' (write the "
+            "number without quotes)",
+        ),
+        (
+            ("learner: {type: fake_learner}", "learner: {type: fake_learner, action: false}"),
+            "agent.learner.action: expected an integer, got the boolean false",
+        ),
+    ],
+)
+def test_strict_values_are_reported_at_their_line(
+    tmp_path: Path, registry: sopta.Registry, edit: tuple[str, str], expected: str
+) -> None:
+    message = error(write(tmp_path, "x.yaml", BASE.replace(*edit)), registry)
+    assert expected.replace("x.yaml", str(tmp_path / "x.yaml")) in message
+
+
+def test_core_sections_refuse_non_finite_values(tmp_path: Path) -> None:
+    from sopta._config import EvaluationConfig
+
+    assert issubclass(EvaluationConfig, sopta.ConfigModel)
+    with pytest.raises(ValidationError, match="valid integer"):
+        EvaluationConfig(final_window=True)  # type: ignore[arg-type]

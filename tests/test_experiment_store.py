@@ -115,7 +115,7 @@ def test_a_damaged_log_never_reaches_the_aggregate(tmp_path: Path) -> None:
     log = store.episodes_file("options", 0)
     good = log.read_bytes()
     log.write_bytes(good + b"6,99999.0,1")  # a torn extra row
-    with pytest.raises(sopta.SoptaError, match="episodes.csv has 7 rows, result.json says 6"):
+    with pytest.raises(sopta.SoptaError, match=r"episodes\.csv has 7 rows, result\.json says 6"):
         store.read_episodes("options", 0)
     ret = good.splitlines()[3].split(b",")[1]
     log.write_bytes(good.replace(ret, b"0.0", 1))  # another return, same row count

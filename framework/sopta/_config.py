@@ -414,8 +414,9 @@ def _shown(value: Any) -> str:
             float(value)
         except ValueError:
             return f"the string {value!r}"
-        # YAML 1.1 reads 1e5 (no dot) as a string
-        return f"the string {value!r} (write a number with a dot, e.g. 1.0e+5, or no quotes)"
+        if "e" in value.lower() and "." not in value:  # YAML 1.1 reads 1e5 as a string
+            return f"the string {value!r} (YAML needs a dot in an exponent number: 1.0e+5)"
+        return f"the string {value!r} (write the number without quotes)"
     return f"{type(value).__name__} {value!r}"
 
 
