@@ -394,7 +394,16 @@ def test_an_edited_map_is_refused_on_resume_naming_the_file(
     assert (out / "summary.json").read_bytes() == before
 
 
-def test_a_map_edited_during_a_run_stops_it_naming_the_file_and_the_job(tmp_path: Path) -> None:
+@pytest.mark.parametrize(
+    ("phase", "job"),
+    [
+        ("feature_job", "feature job (feature set "),
+        ("task_job", "task job (condition 'primitive', run 0)"),
+    ],
+)
+def test_a_map_edited_during_a_run_stops_it_naming_the_file_and_the_job(
+    tmp_path: Path, phase: str, job: str
+) -> None:
     from sopta._config import load_experiment
     from sopta._experiment import run_experiment
     from sopta_plugins.local_runner import LocalRunner
@@ -403,10 +412,10 @@ def test_a_map_edited_during_a_run_stops_it_naming_the_file_and_the_job(tmp_path
     (tmp_path / "exp.yaml").write_text(CONFIG)
 
     class EditsTheMap(LocalRunner):
-        """Runs the jobs serially, but edits the map before the task jobs."""
+        """Runs the jobs serially, but edits the map before the jobs of one phase."""
 
         def map(self, fn, items, on_result):  # type: ignore[no-untyped-def]
-            if fn.__name__ == "task_job":
+            if fn.__name__ == phase:
                 with (tmp_path / "t.yaml").open("a") as handle:
                     handle.write("# edited\n")
             super().map(fn, items, on_result)
@@ -415,8 +424,9 @@ def test_a_map_edited_during_a_run_stops_it_naming_the_file_and_the_job(tmp_path
     with pytest.raises(sopta.SoptaError) as info:
         run_experiment(experiment, tmp_path / "out", quiet=True, runner=EditsTheMap(1))
     message = str(info.value)
-    assert "job 0 of 4 failed" in message
-    assert "task job (condition 'primitive', run 0)" in message
+    assert re.search(r"job 0 of [24] failed", message) and job in message, message
+    if phase == "feature_job":
+        assert "run 0, used by primitive, options)" in message
     assert "t.yaml" in message and "changed while the experiment was running" in message
 
 

@@ -107,6 +107,18 @@ def file_sha256(path: Path) -> str:
 
 
 # -- one writer ---------------------------------------------------------------------------------
+def _lock_exclusive(fd: int) -> None:
+    """Take an exclusive lock on an open file without waiting (BlockingIOError if held)."""
+    try:
+        import fcntl
+    except ImportError:  # Windows: a byte-range lock on the first byte
+        import msvcrt
+
+        msvcrt.locking(fd, msvcrt.LK_NBLCK, 1)  # type: ignore[attr-defined]
+        return
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+
+
 class DirectoryLock:
     """An exclusive OS lock on ``DIR/.lock`` (``fcntl.flock``), held while a run writes DIR.
 
@@ -125,14 +137,12 @@ class DirectoryLock:
         return self._fd is not None
 
     def acquire(self) -> None:
-        import fcntl
-
         self.root.mkdir(parents=True, exist_ok=True)
         while True:
             fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
             try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except BlockingIOError:
+                _lock_exclusive(fd)
+            except (BlockingIOError, PermissionError):
                 holder = self._holder(fd)
                 os.close(fd)
                 raise SoptaError(
@@ -165,7 +175,7 @@ class DirectoryLock:
                 f"pid {record['pid']} on {record['host']}, started {record['started']}: "
                 f"{record['command']}"
             )
-        except (OSError, ValueError, KeyError, TypeError):
+        except (OSError, ValueError, KeyError, TypeError, AttributeError):
             return "a process that is still starting"
 
     def release(self) -> None:
