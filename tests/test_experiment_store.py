@@ -129,3 +129,19 @@ def test_a_damaged_log_never_reaches_the_aggregate(tmp_path: Path) -> None:
     store.result_file("options", 0).unlink()
     with pytest.raises(sopta.SoptaError, match="not complete"):
         store.read_episodes("options", 0)
+
+
+def test_the_progress_display_reads_the_attempt_being_written(tmp_path: Path) -> None:
+    from sopta._store import EpisodeLog, ResultsStore
+
+    store = ResultsStore(tmp_path / "out")
+    attempt = store.begin_run("options", 0, "abc123")
+    with EpisodeLog(attempt / "episodes.csv") as log:
+        for episode in range(3):
+            row = {"episode": episode, "ret": 1.5, "steps": 2, "decisions": 1, "collisions": 0}
+            log.append({**row, "reached_goal": False, "wall_s": 0.1})
+    assert log.rows == 3
+    assert not store.run_done("options", 0)  # written, but not committed
+    assert len(store.read_episodes("options", 0, complete_only=False)["ret"]) == 3
+    with pytest.raises(sopta.SoptaError, match="not complete"):
+        store.read_episodes("options", 0)

@@ -39,7 +39,7 @@ from ._prototype_kernels import (
 )
 from ._records import BenchmarkSpec, BenchRecord, ComponentConfig, ComponentSpec, ConfigModel
 from ._registry import ENTRY_POINT_GROUP, Registry, get_registry
-from ._state_io import atomic_write_bytes, load_state, save_state
+from ._state_io import atomic_write_bytes, load_state, save_state, state_int
 from ._version import __version__
 from ._yaml import parse_yaml_text
 
@@ -97,5 +97,6 @@ __all__ = [
     "save_state",
     "smallest",
     "squared_distances",
+    "state_int",
     "two_smallest",
 ]

@@ -21,7 +21,7 @@ import numpy as np
 from ._errors import SoptaError
 from ._version import __version__
 
-__all__ = ["MAX_STATE_BYTES", "atomic_write_bytes", "load_state", "save_state"]
+__all__ = ["MAX_STATE_BYTES", "atomic_write_bytes", "load_state", "save_state", "state_int"]
 
 _FORMAT = "sopta-state-1"
 _META_KEY = "__sopta_meta__"
@@ -134,6 +134,21 @@ def load_state(
     meta["sopta_version"] = header.get("sopta_version")
     meta["sopta_component"] = header.get("name")
     return arrays, meta
+
+
+def state_int(
+    meta: Mapping[str, Any], key: str, path: str | Path, *, minimum: int | None = 0
+) -> int:
+    """The integer field ``key`` of a state file's metadata (not a bool, at least ``minimum``);
+    anything else raises SoptaError naming the file and the field."""
+    value = meta.get(key)
+    if isinstance(value, bool) or not isinstance(value, int):
+        shown = repr(value)
+        shown = shown if len(shown) <= 40 else shown[:37] + "..."
+        raise SoptaError(f"{path}: field {key!r} must be an integer, got {shown}")
+    if minimum is not None and value < minimum:
+        raise SoptaError(f"{path}: field {key!r} must be >= {minimum}, got {value}")
+    return value
 
 
 def _read_header(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:

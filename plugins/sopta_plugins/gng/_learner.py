@@ -233,9 +233,9 @@ class GrowingNeuralGas(sopta.FeatureLearner):
             )
         try:
             config = GNGConfig.model_validate(meta.get("config"))
-            dim = _int(meta, "dim", where)
-            steps = _int(meta, "adaptation_steps", where)
-            seen = _int(meta, "samples_seen", where)
+            dim = sopta.state_int(meta, "dim", where)
+            steps = sopta.state_int(meta, "adaptation_steps", where)
+            seen = sopta.state_int(meta, "samples_seen", where)
             prototypes = _array(arrays, "prototypes", np.float64, where)
             errors = _array(arrays, "errors", np.float64, where)
             ages = _array(arrays, "edge_ages", np.int64, where)
@@ -316,13 +316,6 @@ class GrowingNeuralGas(sopta.FeatureLearner):
 
     def _check_samples(self, samples: Any) -> FloatArray:
         return sopta.checked_samples(samples, self.dim, "gng")
-
-
-def _int(meta: dict[str, Any], key: str, where: str) -> int:
-    value = meta.get(key)
-    if not isinstance(value, int) or isinstance(value, bool) or value < 0:
-        raise sopta.SoptaError(f"{where}: {key} must be a non-negative integer, got {value!r}")
-    return value
 
 
 def _array(arrays: dict[str, np.ndarray], key: str, dtype: type, where: str) -> np.ndarray:

@@ -23,7 +23,7 @@ import torch
 from torch import nn
 from torch.nn import functional
 
-from sopta import FloatArray, Learner, SoptaError, State, load_state, save_state
+from sopta import FloatArray, Learner, SoptaError, State, load_state, save_state, state_int
 
 from . import QNetConfig
 
@@ -276,14 +276,24 @@ class QNetLearner(Learner):
         per_transition = 2 * self.n_features + 4
         expected = 8 * (4 * n_params + self.config.buffer_size * per_transition + self.n_features)
         arrays, meta = load_state(path, kind="learner", name="qnet", max_bytes=expected + 65536)
+        size = state_int(meta, "buffer_size", path)
+        position = state_int(meta, "buffer_position", path)
+        counters = (
+            state_int(meta, "decisions", path),
+            state_int(meta, "gradient_steps", path),
+            state_int(meta, "episodes", path),
+        )
+        action = state_int(meta, "action", path, minimum=None)
+        in_episode = meta.get("in_episode")
+        if not isinstance(in_episode, bool):
+            raise SoptaError(f"{path}: field 'in_episode' must be true or false")
+        rng = np.random.default_rng()
         try:
-            size, position = int(meta["buffer_size"]), int(meta["buffer_position"])
-            counters = (int(meta["decisions"]), int(meta["gradient_steps"]), int(meta["episodes"]))
-            in_episode, action = bool(meta["in_episode"]), int(meta["action"])
-            rng = np.random.default_rng()
             rng.bit_generator.state = meta["rng_state"]
         except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            raise SoptaError(f"{path}: corrupted qnet metadata ({exc})") from None
+            raise SoptaError(
+                f"{path}: field 'rng_state' is not a generator state ({exc})"
+            ) from None
         capacity = self.config.buffer_size
         if not (0 <= size <= capacity and 0 <= position < capacity and min(counters) >= 0):
             raise SoptaError(

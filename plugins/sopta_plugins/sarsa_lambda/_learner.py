@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from sopta import FloatArray, Learner, SoptaError, State, load_state, save_state
+from sopta import FloatArray, Learner, SoptaError, State, load_state, save_state, state_int
 
 from ._kernels import DenseTraces, SparseTraces
 
@@ -267,15 +267,22 @@ class SarsaLambda(Learner):
         uniforms = _checked_array(arrays, "uniforms", (_UNIFORM_BLOCK,), path)
         if np.any(traces < 0.0):
             raise SoptaError(f"{path}: negative eligibility traces")
+        episodes = state_int(meta, "episodes", path)
+        upos = state_int(meta, "uniform_position", path)
+        s, a = (
+            state_int(meta, "state", path, minimum=None),
+            state_int(meta, "action", path, minimum=None),
+        )
+        in_episode = meta.get("in_episode")
+        if not isinstance(in_episode, bool):
+            raise SoptaError(f"{path}: field 'in_episode' must be true or false")
+        rng = np.random.default_rng()
         try:
-            episodes = int(meta["episodes"])
-            upos = int(meta["uniform_position"])
-            s, a = int(meta["state"]), int(meta["action"])
-            in_episode = bool(meta["in_episode"])
-            rng = np.random.default_rng()
             rng.bit_generator.state = meta["rng_state"]
         except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            raise SoptaError(f"{path}: corrupted sarsa_lambda metadata ({exc})") from None
+            raise SoptaError(
+                f"{path}: field 'rng_state' is not a generator state ({exc})"
+            ) from None
         if episodes < 0 or not 0 <= upos <= _UNIFORM_BLOCK or upos % 2:
             raise SoptaError(f"{path}: corrupted sarsa_lambda counters")
         if in_episode and not (0 <= s < self.n_states and 0 <= a < self.n_actions):
