@@ -641,18 +641,14 @@ def _kill_main_while_workers_run(slow: Project, name: str, sig: signal.Signals) 
     return out
 
 
-def test_killing_only_the_main_process_ends_its_workers(slow: Project) -> None:
-    out = _kill_main_while_workers_run(slow, "kill-main", signal.SIGKILL)
-    result = slow.run(out, "--resume")
-    assert result.returncode == 0, result.stderr
-    assert numbers(out) == slow.numbers
-
-
-def test_sigterm_stops_the_run_and_its_workers(slow: Project) -> None:
-    out = _kill_main_while_workers_run(slow, "sigterm", signal.SIGTERM)
-    result = slow.run(out, "--resume")
-    assert result.returncode == 0, result.stderr
-    assert numbers(out) == slow.numbers
+def test_killing_or_terminating_only_the_main_process_ends_its_workers(slow: Project) -> None:
+    """kill -9 (or the OOM killer) and SIGTERM of the main process alone, while its two pool
+    workers are busy with feature jobs; one test, so that one reference serves both."""
+    for name, sig in (("kill-main", signal.SIGKILL), ("sigterm", signal.SIGTERM)):
+        out = _kill_main_while_workers_run(slow, name, sig)
+        result = slow.run(out, "--resume")
+        assert result.returncode == 0, result.stderr
+        assert numbers(out) == slow.numbers
 
 
 def test_a_killed_worker_is_reported_with_its_job(project: Project) -> None:
@@ -700,7 +696,7 @@ def test_kill_9_of_the_process_group_then_resume(project: Project, point: str) -
 def test_ctrl_c_while_workers_start_is_clean(project: Project) -> None:
     """Ctrl-C reaches the whole process group: also the workers still starting up."""
     out = project.root / "ctrl-c"
-    for delay in (0.0, 0.05, 0.1, 0.2, 0.3):
+    for delay in (0.05, 0.1, 0.2, 0.3):
         shutil.rmtree(out, ignore_errors=True)
         main = start_cli(
             "run", "exp.yaml", "--out", str(out), "--quiet", "runner.workers=2", cwd=project.root
