@@ -200,6 +200,8 @@ PUBLIC = [
     "ComponentConfig",
     "ComponentSpec",
     "ConfigError",
+    "ConfigFieldError",
+    "ConfigModel",
     "ControlLaw",
     "ControlLawOption",
     "EpisodeRecord",
@@ -230,8 +232,10 @@ PUBLIC = [
     "get_registry",
     "hookimpl",
     "load_state",
+    "parse_yaml_text",
     "run_episode",
     "save_state",
+    "state_int",
 ]
 
 

@@ -21,7 +21,7 @@ from typing import Any
 
 from ._agent import Agent, EpisodeRecord, run_episode
 from ._causal_map import CausalMap, Outcomes, StatePoses, Transitions
-from ._errors import ConfigError, PluginError, SoptaError
+from ._errors import ConfigError, ConfigFieldError, PluginError, SoptaError
 from ._hookspecs import hookimpl
 from ._inputs import checked_input, checked_samples
 from ._interfaces import (
@@ -39,10 +39,11 @@ from ._interfaces import (
     World,
 )
 from ._options import ControlLaw, ControlLawOption, Option, OptionContext, PrimitiveOption
-from ._records import BenchmarkSpec, ComponentConfig, ComponentSpec
+from ._records import BenchmarkSpec, ComponentConfig, ComponentSpec, ConfigModel
 from ._registry import Registry, get_registry
-from ._state_io import atomic_write_bytes, load_state, save_state
+from ._state_io import atomic_write_bytes, load_state, save_state, state_int
 from ._version import __version__
+from ._yaml import parse_yaml_text
 
 __all__ = [
     "Agent",
@@ -52,6 +53,8 @@ __all__ = [
     "ComponentConfig",
     "ComponentSpec",
     "ConfigError",
+    "ConfigFieldError",
+    "ConfigModel",
     "ControlLaw",
     "ControlLawOption",
     "EpisodeRecord",
@@ -82,8 +85,10 @@ __all__ = [
     "get_registry",
     "hookimpl",
     "load_state",
+    "parse_yaml_text",
     "run_episode",
     "save_state",
+    "state_int",
 ]
 
 #: names that moved out of the top level: name -> (module, attribute there)
