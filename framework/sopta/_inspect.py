@@ -34,12 +34,18 @@ def inspect_store(
     config = meta["config"]
     out: dict[str, Any] = {"experiment": meta["experiment"], "block": block, "conditions": {}}
     for condition in config["conditions_resolved"]:
-        runs = [
-            _inspect_run(store, registry, condition, run, block, min_count)
-            for run in range(int(config["runs"]))
-            if store.run_done(condition, run)
-        ]
-        out["conditions"][condition] = {"runs": runs, "pooled": _pool(runs)}
+        runs, incomplete = [], []
+        for run in range(int(config["runs"])):
+            if store.run_done(condition, run):
+                runs.append(_inspect_run(store, registry, condition, run, block, min_count))
+            else:
+                problem = store.run_problem(condition, run) or "not run yet"
+                incomplete.append({"run": run, "problem": problem})
+        out["conditions"][condition] = {
+            "runs": runs,
+            "incomplete": incomplete,
+            "pooled": _pool(runs),
+        }
     out["features"] = _feature_reports(store)
     return dict(finite_json(out))
 
@@ -237,6 +243,8 @@ def format_inspection(report: dict[str, Any]) -> str:
                 f"{_pct(options.get('top_outcome_share')):>11s}  "
                 f"{_num(options.get('position_std_median'), '.2f')} m"
             )
+        for missing in condition.get("incomplete", []):
+            lines.append(f"  {missing['run']:3d}  not included: {missing['problem']}")
     features = report["features"]
     if features:
         qe = _mean([f["quantization_error"] for f in features])

@@ -9,7 +9,7 @@ policy that records its calls), :class:`FakeControlLaw`, :class:`FakeExplorer`,
 ``check_estimator``: one function per kind of plugin,
 
     check_world, check_explorer, check_feature_learner, check_control_law, check_learner,
-    check_runner
+    check_runner, check_causal_map
 
 each running the contract of its interface (docs/plugins.md states every contract) against a
 component built the way the registry builds it: pass the ``ComponentSpec`` your hook returns
@@ -43,6 +43,7 @@ from ._checks._core import (
     maker_for,
     run_checks,
 )
+from ._checks.causal_map import causal_map_checks
 from ._checks.control_law import control_law_checks
 from ._checks.explorer import explorer_checks
 from ._checks.feature_learner import default_samples, feature_learner_checks
@@ -73,6 +74,7 @@ __all__ = [
     "FakeRunner",
     "FakeWorld",
     "RecordingFeatureLearner",
+    "check_causal_map",
     "check_control_law",
     "check_explorer",
     "check_feature_learner",
@@ -234,3 +236,25 @@ def check_runner(
     make, name, _ = maker_for("runner", runner, config)
     checks = runner_checks(make, seed=seed, items=items)
     return run_checks(name, "Runner", checks, expected_failures=expected_failures, on_fail=on_fail)
+
+
+def check_causal_map(
+    causal_map: Any,
+    config: Config = None,
+    *,
+    n_states: int = 7,
+    n_options: int = 4,
+    seed: int = 0,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.CausalMap`, built with a context of ``n_states`` and
+    ``n_options`` (``n_actions``), on random executions: it starts empty, counts every execution
+    (goals and cut executions are not transitions; outcomes most frequent first), batch
+    boundaries change nothing, save/load answers every query alike, foreign/corrupted/missing
+    files refused, and states or options out of range raise SoptaError."""
+    make, name, _ = maker_for("causal_map", causal_map, config)
+    checks = causal_map_checks(make, n_states=n_states, n_options=n_options, seed=seed)
+    return run_checks(
+        name, "CausalMap", checks, expected_failures=expected_failures, on_fail=on_fail
+    )

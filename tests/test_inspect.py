@@ -1,0 +1,176 @@
+"""``sopta inspect``, its diagnostics, the option-graph figure and ``feature_sets: K``: on
+hand-made inputs with known answers, and on a small experiment with the real components."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sopta import ConfigError
+from sopta._cli import main
+from sopta._config import load_experiment
+from sopta._diagnostics import goal_share_per_block, greedy_loop, option_statistics
+from sopta._experiment import run_experiment
+from sopta._experiment_jobs import feature_set_of
+from sopta._store import ResultsStore
+from sopta_plugins.causal_map import TransitionCounts
+
+pytestmark = pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
+
+PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+SMALL = [
+    "runs=4",
+    "feature_sets=2",
+    "episodes=6",
+    "agent.explorer.steps=3000",
+    "agent.explorer.restart_every=300",
+    "agent.world.max_steps=400",
+    "runner.workers=1",
+]
+
+
+# -- diagnostics on known inputs -------------------------------------------------------------
+def test_a_greedy_self_loop_is_found_with_where_it_starts() -> None:
+    winners = [3, 7, 5, 5, 5, 5, 5]
+    options = ["tf-ahead", "tf-right", "tf-back", "tf-back", "tf-back", "tf-back"]
+    starts = [[1, 5, 0], [3, 5, 0], [5, 5, -1], [5.5, 5, -1], [5.5, 5, -1], [5.5, 5, -1]]
+    loop = greedy_loop(winners, options, starts)
+    assert loop is not None
+    assert (loop.start, loop.period, loop.states, loop.options) == (3, 1, (5,), ("tf-back",))
+    assert loop.pose == (5.5, 5.0, -1.0) and loop.repeats == 3
+
+
+def test_a_two_option_cycle_is_a_cycle_of_period_two() -> None:
+    winners = [1, 2, 3, 2, 3, 2, 3]
+    options = ["a", "r", "l", "r", "l", "r"]
+    starts = [[0, 0, 0], [1, 0, 0], [2, 0, 0], [1, 0, 0], [2, 0, 0], [1, 0, 0]]
+    loop = greedy_loop(winners, options, starts)
+    assert loop is not None and (loop.start, loop.period, loop.options) == (1, 2, ("r", "l"))
+
+
+def test_an_episode_whose_decisions_never_repeat_has_no_loop() -> None:
+    # the same winner and option again, but from another pose: not a cycle
+    winners = [1, 1, 1, 1]
+    starts = [[0, 0, 0], [1, 0, 0], [2, 0, 0]]
+    assert greedy_loop(winners, ["a", "a", "a"], starts) is None
+
+
+def test_goal_share_per_block() -> None:
+    flags = np.array([True, False, False, False, True, True, True])
+    assert goal_share_per_block(flags, 3) == pytest.approx([1 / 3, 2 / 3, 1.0])
+
+
+def test_option_statistics_on_a_hand_made_map() -> None:
+    causal_map = TransitionCounts(n_states=3, n_options=2)
+    rows = [  # (s, o, s'): 0 -1-> 2 three times, 0 -1-> 1 once, 1 -0-> 1 (a self-loop) twice
+        (0, 1, 2),
+        (0, 1, 2),
+        (0, 1, 2),
+        (0, 1, 1),
+        (1, 0, 1),
+        (1, 0, 1),
+    ]
+    from sopta import Transitions
+
+    n = len(rows)
+    causal_map.record(
+        Transitions(
+            state=np.array([r[0] for r in rows]),
+            option=np.array([r[1] for r in rows]),
+            next_state=np.array([r[2] for r in rows]),
+            steps=np.full(n, 10),
+            reward=np.zeros(n),
+            pose=np.column_stack([np.arange(n, dtype=float), np.zeros(n), np.zeros(n)]),
+            terminated=np.zeros(n, dtype=bool),
+            truncated=np.zeros(n, dtype=bool),
+        )
+    )
+    stats = option_statistics(causal_map, min_count=1)
+    assert stats.executions == 6
+    assert stats.self_loop_share == pytest.approx(2 / 6)
+    assert stats.top_outcome_share == pytest.approx((3 + 2) / 6)
+    by_pair = {(p["state"], p["option"]): p for p in stats.pairs}
+    assert by_pair[(0, 1)]["top_next_state"] == 2 and by_pair[(0, 1)]["top_share"] == 0.75
+    # state 2 was reached at x = 0, 1, 2: spread sqrt(var x) = sqrt(2/3)
+    spread = {d["state"]: d["position_std"] for d in stats.states}
+    assert spread[2] == pytest.approx(np.sqrt(2 / 3))
+
+
+def test_feature_set_of_spreads_runs_in_blocks() -> None:
+    assert [feature_set_of(r, 20, 5) for r in range(20)] == [k for k in range(5) for _ in range(4)]
+    assert [feature_set_of(r, 3, None) for r in range(3)] == [0, 1, 2]
+
+
+def test_runs_that_do_not_divide_into_feature_sets_are_refused() -> None:
+    with pytest.raises(ConfigError, match="multiple of feature_sets"):
+        load_experiment(PAPER, ["runs=4", "feature_sets=3"])
+
+
+# -- on a real, small experiment -------------------------------------------------------------
+@pytest.fixture(scope="module")
+def experiment_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("inspect") / "out"
+    run_experiment(load_experiment(PAPER, SMALL), out, quiet=True)
+    return out
+
+
+def test_feature_sets_are_shared_by_blocks_of_runs(experiment_dir: Path) -> None:
+    files = sorted(p.name for p in experiment_dir.glob("features/*/set-*.npz"))
+    assert files == ["set-0.npz", "set-1.npz"]  # one feature hash shared by both conditions
+    store = ResultsStore(experiment_dir)
+    for condition in ("primitive", "options"):
+        sets = [store.read_result(condition, run)["feature_set"] for run in range(4)]
+        assert sets == [0, 0, 1, 1]
+    summary = json.loads((experiment_dir / "summary.json").read_text())
+    options = summary["conditions"]["options"]
+    assert set(options["feature_sets"]) == {"0", "1"}
+    assert [entry["runs"] for entry in options["feature_sets"].values()] == [2, 2]
+    pooled = sorted(options["final_returns"])
+    per_set = sorted(v for e in options["feature_sets"].values() for v in e["final_returns"])
+    assert pooled == per_set
+
+
+def test_inspect_accounts_for_every_decision(experiment_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["inspect", str(experiment_dir), "--json", "--block", "3"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    store = ResultsStore(experiment_dir)
+    for condition in ("primitive", "options"):
+        runs = report["conditions"][condition]["runs"]
+        assert [r["run"] for r in runs] == [0, 1, 2, 3]
+        for run in runs:
+            log = store.read_episodes(condition, run["run"])
+            causal_map = TransitionCounts.load(
+                store.run_dir(condition, run["run"]) / "causal_map.npz"
+            )
+            # every decision reached the map: as a transition, a goal, or a cut execution
+            assert causal_map.executions == int(log["decisions"].sum())
+            assert run["options"]["executions"] == int(causal_map.count.sum())
+            assert run["goal_share_per_block"] == goal_share_per_block(log["reached_goal"], 3)
+            assert run["decisions_per_episode"] == pytest.approx(log["decisions"].mean())
+            assert 0.0 <= run["options"]["self_loop_share"] <= 1.0
+    features = report["features"]
+    assert len(features) == 2
+    for entry in features:
+        assert entry["quantization_error"] > 0.0 and 0.0 < entry["units_used"] <= 1.0
+
+
+def test_inspect_prints_a_table_per_condition(experiment_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["inspect", str(experiment_dir)]) == 0
+    text = capsys.readouterr().out
+    assert "primitive:" in text and "options:" in text
+    assert "self-loops" in text and "quantization error" in text
+
+
+def test_inspect_refuses_what_is_not_a_results_directory(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["inspect", str(tmp_path)]) == 2
+    assert "not a sopta results directory" in capsys.readouterr().err
+
+
+def test_the_option_graph_is_drawn_for_conditions_with_options(experiment_dir: Path) -> None:
+    figures = sorted(p.name for p in (experiment_dir / "figures").glob("*.png"))
+    assert "option_graph_options.png" in figures
+    assert "option_graph_primitive.png" not in figures
+    assert (experiment_dir / "figures" / "option_graph_options.png").stat().st_size > 10_000
