@@ -365,3 +365,62 @@ def test_the_benchmark_runs_and_returns_sane_records() -> None:
         assert record.unit == "decisions/s" and record.value > 0
         assert record.baseline == "numpy reference" and record.baseline_value
         assert record.ratio == pytest.approx(record.value / record.baseline_value)
+
+
+# -- initiation sets (State.available) -------------------------------------------------------
+def test_masked_choice_numba_equals_the_numpy_reference() -> None:
+    from sopta_plugins.sarsa_lambda._kernels import _select, select_numpy
+
+    rng = np.random.default_rng(7)
+    for _ in range(2000):
+        n_actions = int(rng.integers(1, 7))
+        q = rng.integers(0, 3, size=(2, n_actions)).astype(float)  # many ties
+        offered = rng.random(n_actions) < 0.6
+        if not offered.any():
+            offered[rng.integers(n_actions)] = True
+        u = rng.random(2)
+        epsilon = float(rng.choice([0.0, 0.5, 1.0]))
+        fast = _select(q.reshape(-1), 1, n_actions, epsilon, u, 0, offered)
+        reference = select_numpy(q, 1, epsilon, u, 0, offered)
+        assert fast == reference
+        assert offered[fast]
+
+
+@BACKENDS
+def test_only_offered_options_are_chosen_exploring_or_greedy(accelerate: bool) -> None:
+    learner = build(n_states=2, n_actions=4, epsilon=1.0, accelerate=accelerate)
+    offered = np.array([False, True, False, True])
+    state = State(0, EMPTY, offered)
+    chosen = {learner.begin_episode(state)}
+    for _ in range(200):
+        chosen.add(learner.step(0.0, 1, state))
+    assert chosen == {1, 3}
+    learner.q[0] = [10.0, 1.0, 9.0, 2.0]
+    assert learner.greedy(state) == 3  # the best offered option, not the best option
+    assert learner.greedy(s(0)) == 0
+
+
+def test_every_option_offered_changes_no_number() -> None:
+    plain, masked = build(n_states=3, n_actions=3, seed=4), build(n_states=3, n_actions=3, seed=4)
+    every = np.ones(3, dtype=bool)
+    rng = np.random.default_rng(0)
+    for episode in range(20):
+        a = plain.begin_episode(s(0))
+        b = masked.begin_episode(State(0, EMPTY, every))
+        assert a == b
+        for _ in range(5):
+            reward, winner = float(rng.normal()), int(rng.integers(3))
+            assert plain.step(reward, 2, s(winner)) == masked.step(
+                reward, 2, State(winner, EMPTY, every)
+            )
+        plain.end_episode(1.0, 1, s(0), terminated=episode % 2 == 0)
+        masked.end_episode(1.0, 1, State(0, EMPTY, every), terminated=episode % 2 == 0)
+    assert np.array_equal(plain.q, masked.q)
+
+
+def test_a_malformed_mask_is_refused() -> None:
+    learner = build(n_states=2, n_actions=3)
+    with pytest.raises(sopta.SoptaError, match="boolean mask of 3 options"):
+        learner.begin_episode(State(0, EMPTY, np.zeros(3, dtype=bool)))
+    with pytest.raises(sopta.SoptaError, match="boolean mask of 3 options"):
+        learner.greedy(State(0, EMPTY, np.ones(2, dtype=bool)))

@@ -28,7 +28,14 @@ from ._interfaces import (
     State,
     World,
 )
-from ._options import ControlLawOption, Option, OptionContext, PrimitiveOption, option_names
+from ._options import (
+    ControlLawOption,
+    Option,
+    OptionContext,
+    PrimitiveOption,
+    SelfLoopBlocker,
+    option_names,
+)
 from ._registry import Registry
 
 __all__ = [
@@ -96,23 +103,26 @@ class Agent:
     n_features: int | None = None
     #: records every option executed while learning (None: nothing is recorded)
     causal_map: CausalMap | None = None
+    #: withholds an option in the state it just looped in (None: every option everywhere)
+    blocker: SelfLoopBlocker | None = None
 
     def __post_init__(self) -> None:
         if self.n_features is None:
             self.n_features = self.features.n_units
 
     def state(self, ctx: OptionContext) -> State:
-        """The learner's view of the current sensation: the winner, and the activations unless
-        the learner says ``needs_features = False``."""
+        """The learner's view of the current sensation: the winner, the activations unless
+        the learner says ``needs_features = False``, and the options available there."""
+        available = self.blocker.available(ctx.winner) if self.blocker is not None else None
         if not getattr(self.learner, "needs_features", True):
-            return State(ctx.winner, _EMPTY)
+            return State(ctx.winner, _EMPTY, available)
         activations = self.features.activations(ctx.observation)
         n = int(self.n_features or 0)
         if len(activations) != n:  # the map grew or shrank during the task
             padded = np.full(n, activations.min() if len(activations) else 0.0)
             padded[: min(n, len(activations))] = activations[:n]
             activations = padded
-        return State(ctx.winner, activations)
+        return State(ctx.winner, activations, available)
 
 
 def build_options(
@@ -169,6 +179,9 @@ def build_agent(
         train_features=bool(agent_config.train_features_during_task),
         n_features=n_features,
         causal_map=causal_map,
+        blocker=SelfLoopBlocker(len(options))
+        if getattr(agent_config.actions, "block_self_loops", False)
+        else None,
     )
 
 
@@ -268,6 +281,8 @@ def run_episode(
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
     buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
+    if agent.blocker is not None:
+        agent.blocker.reset()
     state = agent.state(ctx)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
     decisions = 0
@@ -285,6 +300,8 @@ def run_episode(
             buffer.add(ctx.start_winner, action, ctx, ctx.episode_return - return_before)
         if winners is not None:
             winners.append(ctx.winner)
+        if agent.blocker is not None:
+            agent.blocker.update(ctx.start_winner, action, ctx.winner)
         state = agent.state(ctx)
         if ctx.done:
             if learn:

@@ -103,6 +103,15 @@ def build_models(registry: Registry) -> ConfigModels:
                 description="control laws each option runs in order, bound to its primitive",
             ),
         ),
+        block_self_loops=(
+            bool,
+            Field(
+                False,
+                description="an option that ended in the distinctive state it started from is "
+                "not offered there again until the robot reaches another state (initiation "
+                "sets learned within the episode; learners choose among the offered options)",
+            ),
+        ),
     )
     actions_union = Annotated[
         Union[PrimitiveActions, option_actions],  # noqa: UP007

@@ -191,7 +191,8 @@ class FakeFeatureLearner(FeatureLearner):
 
 
 class FakeLearner(Learner):
-    """Always chooses ``action``; records every call so tests can check what it was told.
+    """Always chooses ``action`` (the first offered option after it when the state does not
+    offer it); records every call so tests can check what it was told.
 
     Given ``n_states`` / ``n_features`` it refuses states outside them, as a real learner must.
     """
@@ -222,16 +223,23 @@ class FakeLearner(Learner):
             if duration < 1:
                 raise SoptaError(f"fake learner: an option lasted {duration} steps")
 
+    def _choice(self, state: State) -> int:
+        offered = state.available
+        if offered is None or offered[self.action]:
+            return self.action
+        n = len(offered)
+        return next(a % n for a in range(self.action, self.action + n) if offered[a % n])
+
     def begin_episode(self, state: State) -> int:
         self._check(state)
         self._in_episode = True
         self.calls.append(("begin", 0.0, 0, state.winner))
-        return self.action
+        return self._choice(state)
 
     def step(self, reward: float, duration: int, state: State) -> int:
         self._check(state, duration)
         self.calls.append(("step", reward, duration, state.winner))
-        return self.action
+        return self._choice(state)
 
     def end_episode(self, reward: float, duration: int, state: State, *, terminated: bool) -> None:
         self._check(state, duration)
@@ -239,7 +247,7 @@ class FakeLearner(Learner):
         self.calls.append(("end" if terminated else "truncated", reward, duration, state.winner))
 
     def greedy(self, state: State) -> int:
-        return self.action
+        return self._choice(state)
 
     def save(self, path: str | Path) -> None:
         save_state(path, kind="learner", name="fake", arrays={"action": np.array(self.action)})

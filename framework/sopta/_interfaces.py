@@ -286,10 +286,14 @@ class State:
     Attributes:
         winner: index of the winning unit: the discrete state of tabular learners.
         features: the activation vector of the feature learner: the input of function approximators.
+        available: the options that may be chosen here (their initiation sets), a boolean mask
+            over the options, or None when every option may be chosen. A learner chooses only
+            among the available options, in exploration and greedily alike.
     """
 
     winner: int
     features: FloatArray
+    available: NDArray[np.bool_] | None = None
 
 
 class Learner(ABC):

@@ -10,10 +10,20 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ._errors import SoptaError
 from ._interfaces import FeatureLearner, FloatArray, State, World
 
-__all__ = ["ControlLaw", "ControlLawOption", "Option", "OptionContext", "PrimitiveOption"]
+__all__ = [
+    "ControlLaw",
+    "ControlLawOption",
+    "Option",
+    "OptionContext",
+    "PrimitiveOption",
+    "SelfLoopBlocker",
+]
 
 
 class OptionContext:
@@ -197,3 +207,44 @@ def option_names(action_names: Sequence[str], law_names: Sequence[str]) -> list[
             parts.append(f"{tag}-{action}" if i == 0 else tag)
         names.append("-then-".join(parts))
     return names
+
+
+class SelfLoopBlocker:
+    """Initiation sets learned within an episode: an option is not offered again in the
+    distinctive state it just failed to leave.
+
+    A high-level action should carry the robot "from one distinctive state to another" (the
+    paper; the SSH). One that ends in the state it started from (trajectory following ran into
+    a wall, or hill climbing climbed back) has not; in a deterministic world a memoryless
+    policy that chooses it again from there repeats it for ever. So after option ``o`` from
+    state ``s`` ends in ``s``, ``o`` leaves the initiation set of ``s`` until the robot reaches
+    another state; if every option of ``s`` has looped, all are offered again.
+    """
+
+    __slots__ = ("_blocked", "_state")
+
+    def __init__(self, n_options: int) -> None:
+        self._blocked = np.zeros(n_options, dtype=bool)
+        self._state = -1
+
+    def reset(self) -> None:
+        """A new episode: every option is offered everywhere."""
+        self._blocked[:] = False
+        self._state = -1
+
+    def update(self, start: int, option: int, end: int) -> None:
+        """Option ``option`` ran from state ``start`` and ended in ``end``."""
+        if end != start:
+            self._state = -1
+            self._blocked[:] = False
+            return
+        if self._state != end:
+            self._blocked[:] = False
+            self._state = end
+        self._blocked[option] = True
+
+    def available(self, state: int) -> NDArray[np.bool_] | None:
+        """The options offered in ``state``: a mask, or None when all are."""
+        if state != self._state or self._blocked.all():
+            return None
+        return ~self._blocked

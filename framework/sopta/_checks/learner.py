@@ -128,6 +128,34 @@ class _LearnerChecks:
                 f"Learner.greedy(state) must be an int in 0..{self.n_actions - 1}; got {choice!r}",
             )
 
+    def respects_available(self) -> None:
+        """Every decision, exploring or greedy, is one of the options the state offers."""
+        learner = self.fresh()
+        rng = np.random.default_rng(self.seed + 2)
+        masked: list[_Event] = []
+        for event in self.script(learner):
+            offered = rng.random(self.n_actions) < 0.5
+            offered[rng.integers(self.n_actions)] = True
+            state = State(event.state.winner, event.state.features, offered)
+            masked.append(_Event(event.call, event.reward, event.duration, state, event.terminated))
+        decisions = iter(self.play(learner, masked))
+        for event in masked:
+            if event.call == "end":
+                continue
+            assert event.state.available is not None
+            choice = next(decisions)
+            expect(
+                bool(event.state.available[int(choice)]),
+                f"Learner chose option {choice} in a State whose available mask "
+                f"{event.state.available.astype(int).tolist()} does not offer it",
+            )
+            greedy = learner.greedy(event.state)
+            expect(
+                bool(event.state.available[int(greedy)]),
+                f"Learner.greedy chose option {greedy}, which the State's available mask "
+                f"{event.state.available.astype(int).tolist()} does not offer",
+            )
+
     def is_seeded(self) -> None:
         a, b = self.fresh(), self.fresh()
         events = self.script(a)
@@ -230,6 +258,7 @@ def learner_checks(
     return [
         ("check_learner_attributes", c.attributes),
         ("check_learner_decisions_in_range", c.decisions_in_range),
+        ("check_learner_respects_available", c.respects_available),
         ("check_learner_is_seeded", c.is_seeded),
         ("check_learner_greedy_changes_nothing", c.greedy_changes_nothing),
         ("check_learner_save_load_round_trip", c.save_load_round_trip),

@@ -128,10 +128,34 @@ class QNetLearner(Learner):
         with torch.no_grad():
             return self.online(torch.from_numpy(x).to(self.device).unsqueeze(0))[0]
 
-    def _choose(self, x: np.ndarray) -> int:
+    def _offered(self, state: State) -> np.ndarray | None:
+        """The options ``state`` offers (None: all of them)."""
+        if state.available is None:
+            return None
+        mask = np.asarray(state.available, dtype=bool)
+        if mask.shape != (self.n_actions,) or not mask.any():
+            raise SoptaError(
+                f"qnet: State.available must be a boolean mask of {self.n_actions} options with "
+                f"at least one True, got {state.available!r}"
+            )
+        return mask
+
+    def _best(self, x: np.ndarray, offered: np.ndarray | None) -> int:
+        # torch.argmax returns the first maximal index: ties go to the lowest option
+        values = self._values(x)
+        if offered is not None:
+            values = values.masked_fill(torch.from_numpy(~offered).to(values.device), -torch.inf)
+        return int(torch.argmax(values).item())
+
+    def _choose(self, x: np.ndarray, offered: np.ndarray | None) -> int:
+        """Epsilon-greedy among the offered options. (The bootstrap target of a stored
+        transition maximises over every option: the replay buffer keeps no masks.)"""
         if self._rng.random() < self.epsilon:
-            return int(self._rng.integers(self.n_actions))
-        return int(torch.argmax(self._values(x)).item())
+            if offered is None:
+                return int(self._rng.integers(self.n_actions))
+            candidates = np.flatnonzero(offered)
+            return int(candidates[self._rng.integers(len(candidates))])
+        return self._best(x, offered)
 
     def _discount(self, duration: int) -> float:
         if duration < 1:
@@ -204,13 +228,13 @@ class QNetLearner(Learner):
     def begin_episode(self, state: State) -> int:
         self._apply_schedule()
         x = self._input(state)
-        self._x, self._action = x, self._choose(x)
+        self._x, self._action = x, self._choose(x, self._offered(state))
         return self._action
 
     def step(self, reward: float, duration: int, state: State) -> int:
         x_next = self._input(state)
         self._store(float(reward), duration, x_next, 1.0)
-        self._x, self._action = x_next, self._choose(x_next)
+        self._x, self._action = x_next, self._choose(x_next, self._offered(state))
         return self._action
 
     def end_episode(self, reward: float, duration: int, state: State, *, terminated: bool) -> None:
@@ -222,8 +246,8 @@ class QNetLearner(Learner):
         self._apply_schedule()
 
     def greedy(self, state: State) -> int:
-        # torch.argmax returns the first maximal index: ties go to the lowest option
-        return int(torch.argmax(self._values(self._input(state))).item())
+        """The offered option of highest value (the lowest index on ties)."""
+        return self._best(self._input(state), self._offered(state))
 
     def q_values(self, state: State) -> FloatArray:
         """The online network's value of every option in ``state``."""

@@ -18,47 +18,69 @@ Precup & Singh 1999)::
 
 in this order and with these floating-point operations, so the results agree exactly.
 
-Action choice (both backends): two uniforms ``u_explore, u_pick`` are consumed per decision.
-If ``u_explore < epsilon`` the action is ``floor(u_pick * n_actions)``; otherwise it is the
-``floor(u_pick * n_ties)``-th of the actions whose value equals the row's maximum (ties broken
-at random, which matters at the start when every value is equal).
+Action choice (both backends): two uniforms ``u_explore, u_pick`` are consumed per decision,
+among the ``n`` options the state offers (``State.available``; all of them by default). If
+``u_explore < epsilon`` the action is the ``floor(u_pick * n)``-th offered option; otherwise it
+is the ``floor(u_pick * n_ties)``-th of the offered options whose value equals their maximum
+(ties broken at random, which matters at the start when every value is equal). With every
+option offered this is exactly the choice without initiation sets.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numpy.typing import NDArray
 
 from sopta import FloatArray, IntArray
+
+BoolArray = NDArray[np.bool_]
 
 __all__ = ["DenseTraces", "SparseTraces", "select_numpy"]
 
 
 @njit(cache=True)
 def _select(
-    q_flat: FloatArray, row: int, n_actions: int, epsilon: float, u: FloatArray, upos: int
+    q_flat: FloatArray,
+    row: int,
+    n_actions: int,
+    epsilon: float,
+    u: FloatArray,
+    upos: int,
+    offered: BoolArray,
 ) -> int:
-    """Epsilon-greedy choice in state ``row`` with random tie-breaking (see module docstring)."""
+    """Epsilon-greedy choice among the ``offered`` options of state ``row``, with random
+    tie-breaking (see module docstring)."""
     u_explore = u[upos]
     u_pick = u[upos + 1]
     base = row * n_actions
+    n_offered = 0
+    best = -np.inf
+    ties = 0
+    for i in range(n_actions):
+        if offered[i]:
+            n_offered += 1
+            value = q_flat[base + i]
+            if n_offered == 1 or value > best:
+                best = value
+                ties = 1
+            elif value == best:
+                ties += 1
     if u_explore < epsilon:
-        choice = int(u_pick * n_actions)
-        return choice if choice < n_actions else n_actions - 1
-    best = q_flat[base]
-    ties = 1
-    for i in range(1, n_actions):
-        value = q_flat[base + i]
-        if value > best:
-            best = value
-            ties = 1
-        elif value == best:
-            ties += 1
+        pick = int(u_pick * n_offered)
+        if pick >= n_offered:
+            pick = n_offered - 1
+        for i in range(n_actions):
+            if offered[i]:
+                if pick == 0:
+                    return i
+                pick -= 1
+        return n_actions - 1  # unreachable: at least one option is offered
     pick = int(u_pick * ties)
     if pick >= ties:
         pick = ties - 1
     for i in range(n_actions):
-        if q_flat[base + i] == best:
+        if offered[i] and q_flat[base + i] == best:
             if pick == 0:
                 return i
             pick -= 1
@@ -131,10 +153,11 @@ def _decide(
     epsilon: float,
     u: FloatArray,
     upos: int,
+    offered: BoolArray,
 ) -> tuple[int, int]:
-    """One non-terminal SMDP decision: choose a' in s', then update with
+    """One non-terminal SMDP decision: choose a' among the options s' offers, then update with
     ``delta = R + gamma^k Q(s', a') - Q(s, a)``. Returns (a', n_active)."""
-    next_action = _select(q_flat, next_state, n_actions, epsilon, u, upos)
+    next_action = _select(q_flat, next_state, n_actions, epsilon, u, upos, offered)
     delta = (
         reward
         + discount * q_flat[next_state * n_actions + next_action]
@@ -162,15 +185,22 @@ def _clear(trace_index: IntArray, slot: IntArray, n_active: int) -> None:
         slot[trace_index[i]] = -1
 
 
-def select_numpy(q: FloatArray, state: int, epsilon: float, u: FloatArray, upos: int) -> int:
+def select_numpy(
+    q: FloatArray,
+    state: int,
+    epsilon: float,
+    u: FloatArray,
+    upos: int,
+    offered: BoolArray | None = None,
+) -> int:
     """Numpy reference of the epsilon-greedy choice (same uniforms, same result)."""
-    n_actions = q.shape[1]
+    candidates = np.arange(q.shape[1]) if offered is None else np.flatnonzero(offered)
     u_explore = float(u[upos])
     u_pick = float(u[upos + 1])
     if u_explore < epsilon:
-        return min(int(u_pick * n_actions), n_actions - 1)
-    row = q[state]
-    ties = np.flatnonzero(row == row.max())
+        return int(candidates[min(int(u_pick * len(candidates)), len(candidates) - 1)])
+    row = q[state, candidates]
+    ties = candidates[row == row.max()]
     return int(ties[min(int(u_pick * len(ties)), len(ties) - 1)])
 
 
@@ -201,8 +231,10 @@ class SparseTraces:
         _clear(self.trace_index, self.slot, self.n_active)
         self.n_active = 0
 
-    def select(self, state: int, epsilon: float, u: FloatArray, upos: int) -> int:
-        return int(_select(self.q_flat, state, self.n_actions, epsilon, u, upos))
+    def select(
+        self, state: int, epsilon: float, u: FloatArray, upos: int, offered: BoolArray
+    ) -> int:
+        return int(_select(self.q_flat, state, self.n_actions, epsilon, u, upos, offered))
 
     def decide(
         self,
@@ -218,6 +250,7 @@ class SparseTraces:
         epsilon: float,
         u: FloatArray,
         upos: int,
+        offered: BoolArray,
     ) -> int:
         next_action, self.n_active = _decide(
             self.q_flat,
@@ -238,6 +271,7 @@ class SparseTraces:
             epsilon,
             u,
             upos,
+            offered,
         )
         return int(next_action)
 
@@ -297,8 +331,10 @@ class DenseTraces:
     def clear(self) -> None:
         self.e[...] = 0.0
 
-    def select(self, state: int, epsilon: float, u: FloatArray, upos: int) -> int:
-        return select_numpy(self.q, state, epsilon, u, upos)
+    def select(
+        self, state: int, epsilon: float, u: FloatArray, upos: int, offered: BoolArray
+    ) -> int:
+        return select_numpy(self.q, state, epsilon, u, upos, offered)
 
     def decide(
         self,
@@ -314,8 +350,9 @@ class DenseTraces:
         epsilon: float,
         u: FloatArray,
         upos: int,
+        offered: BoolArray,
     ) -> int:
-        next_action = select_numpy(self.q, next_state, epsilon, u, upos)
+        next_action = select_numpy(self.q, next_state, epsilon, u, upos, offered)
         delta = (
             reward
             + discount * float(self.q[next_state, next_action])

@@ -4,7 +4,7 @@ The state is the feature learner's winner ``State.winner``; an option of ``k`` p
 earned the discounted reward ``R = sum_{i<k} gamma^i r_i`` (accumulated by the core). Per
 decision (s, a) -> (R, k, s'):
 
-    a'    = epsilon-greedy(Q(s', .))                         ties broken at random
+    a'    = epsilon-greedy(Q(s', .)) over the options s' offers   ties broken at random
     delta = R + gamma^k Q(s', a') - Q(s, a)                  non-terminal decision
     delta = R - Q(s, a)                                      goal reached (and truncation, by
                                                              default: see bootstrap_on_truncation)
@@ -103,6 +103,7 @@ class SarsaLambda(Learner):
         self._config = dict(config or {})
 
         self.q: FloatArray = np.full((self.n_states, self.n_actions), self.initial_q)
+        self._every_option = np.ones(self.n_actions, dtype=bool)
         self._traces: SparseTraces | DenseTraces = (
             SparseTraces(self.q) if self.accelerate else DenseTraces(self.q)
         )
@@ -139,6 +140,19 @@ class SarsaLambda(Learner):
         self._upos = position + 2
         return position
 
+    def _offered(self, state: State) -> np.ndarray:
+        """The options ``state`` offers (its ``available`` mask; every option by default)."""
+        available = state.available
+        if available is None:
+            return self._every_option
+        mask = np.asarray(available, dtype=bool)
+        if mask.shape != (self.n_actions,) or not mask.any():
+            raise SoptaError(
+                f"sarsa_lambda: State.available must be a boolean mask of {self.n_actions} "
+                f"options with at least one True, got {available!r}"
+            )
+        return mask
+
     def _check_state(self, state: State) -> int:
         winner = state.winner
         if not 0 <= winner < self.n_states:
@@ -153,7 +167,9 @@ class SarsaLambda(Learner):
         s = self._check_state(state)
         self._traces.clear()
         self._apply_schedules()
-        action = self._traces.select(s, self.epsilon, self._uniforms, self._uniform_position())
+        action = self._traces.select(
+            s, self.epsilon, self._uniforms, self._uniform_position(), self._offered(state)
+        )
         self._state, self._action = s, action
         self._in_episode = True
         return action
@@ -176,6 +192,7 @@ class SarsaLambda(Learner):
             self.epsilon,
             self._uniforms,
             self._uniform_position(),
+            self._offered(state),
         )
         self._state, self._action = s_next, action
         return action
@@ -200,6 +217,7 @@ class SarsaLambda(Learner):
                 self.epsilon,
                 self._uniforms,
                 self._uniform_position(),
+                self._offered(state),
             )
         else:
             delta = float(reward) - float(self.q[self._state, self._action])
@@ -219,7 +237,10 @@ class SarsaLambda(Learner):
         self._apply_schedules()
 
     def greedy(self, state: State) -> int:
-        return int(np.argmax(self.q[self._check_state(state)]))
+        """The offered option of highest value (the lowest index on ties)."""
+        row = self.q[self._check_state(state)]
+        offered = self._offered(state)
+        return int(np.argmax(np.where(offered, row, -np.inf)))
 
     # -- introspection ---------------------------------------------------------------------
     @property
