@@ -174,3 +174,24 @@ def test_the_option_graph_is_drawn_for_conditions_with_options(experiment_dir: P
     assert "option_graph_options.png" in figures
     assert "option_graph_primitive.png" not in figures
     assert (experiment_dir / "figures" / "option_graph_options.png").stat().st_size > 10_000
+
+
+def test_compare_shows_a_row_per_feature_set(experiment_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["compare", str(experiment_dir), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    labels = [row["condition"] for row in data["conditions"]]
+    assert labels == [
+        "primitive",
+        "primitive [feature set 0]",
+        "primitive [feature set 1]",
+        "options",
+        "options [feature set 0]",
+        "options [feature set 1]",
+    ]
+    assert [row["runs"] for row in data["conditions"]] == [4, 2, 2, 4, 2, 2]
+    # the probability of improvement compares the pooled conditions only
+    assert [(p["a"], p["b"]) for p in data["probability_of_improvement"]] == [
+        ("primitive", "options")
+    ]
+    assert main(["compare", str(experiment_dir)]) == 0
+    assert capsys.readouterr().out.count("[feature") == 4  # rich may wrap the rest of a label

@@ -116,7 +116,8 @@ def _number(value: float | None, spec: str = ".1f") -> str:
 
 def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
     """The data of ``sopta compare``: each condition's final return (mean, se, ci95), runs and
-    greedy statistics, and the probability of improvement of every pair of conditions."""
+    greedy statistics (followed, for ``feature_sets: K``, by one row per feature set, marked with
+    its ``feature_set``), and the probability of improvement of every pair of conditions."""
     from ._stats import probability_of_improvement
 
     rows: list[dict[str, Any]] = []
@@ -132,11 +133,24 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
             rows.append(
                 {
                     "condition": label,
+                    "feature_set": None,
                     **cond["final_return"],
                     "runs": cond["runs"],
+                    "final_goal_share": cond.get("final_goal_share"),
                     "greedy": cond["greedy"],
                 }
             )
+            for k, entry in cond.get("feature_sets", {}).items():
+                rows.append(
+                    {
+                        "condition": f"{label} [feature set {k}]",
+                        "feature_set": int(k),
+                        **entry["final_return"],
+                        "runs": entry["runs"],
+                        "final_goal_share": entry.get("final_goal_share"),
+                        "greedy": entry["greedy"],
+                    }
+                )
     pairs: list[dict[str, Any]] = []
     labels = list(finals)
     for i, a in enumerate(labels):
@@ -157,20 +171,24 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
         print(json.dumps(finite_json(data), indent=2, allow_nan=False))
         return 0
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     table = Table(title="final return (mean over the last episodes of each run)")
-    for column in ("condition", "runs", "mean", "se", "95% CI", "greedy reaches goal"):
+    columns = ("condition", "runs", "mean", "se", "95% CI", "final episodes at goal")
+    for column in (*columns, "greedy reaches goal"):
         table.add_column(column)
     for row in rows:
         reach = row["greedy"]["reached_goal"]
+        share = row.get("final_goal_share")
         low, high = row["ci95"]
         table.add_row(
-            row["condition"],
+            escape(row["condition"]),  # "[feature set 0]" is not rich markup
             str(row["runs"]),
             _number(row["mean"]),
             _number(row["se"]),
             f"[{_number(low)}, {_number(high)}]" if _known(low) else "n/a (one run)",
+            f"{100 * share:.0f}%" if share is not None else "n/a",
             f"{100 * reach:.0f}%" if reach is not None else "n/a",
         )
     console = Console()
@@ -181,8 +199,8 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
             poi_table.add_column(column)
         for pair in pairs:
             poi_table.add_row(
-                pair["a"],
-                pair["b"],
+                escape(pair["a"]),
+                escape(pair["b"]),
                 f"{pair['p']:.3f}",
                 f"[{pair['ci95'][0]:.3f}, {pair['ci95'][1]:.3f}]",
             )
