@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ._causal_map import CausalMap, Transitions
 from ._errors import SoptaError
@@ -33,6 +34,7 @@ from ._options import (
     Option,
     OptionContext,
     PrimitiveOption,
+    RepeatLimit,
     SelfLoopBlocker,
     option_names,
 )
@@ -103,8 +105,9 @@ class Agent:
     n_features: int | None = None
     #: records every option executed while learning (None: nothing is recorded)
     causal_map: CausalMap | None = None
-    #: withholds an option in the state it just looped in (None: every option everywhere)
-    blocker: SelfLoopBlocker | None = None
+    #: initiation sets learned within the episode (SelfLoopBlocker, RepeatLimit, ...); the
+    #: options offered in a state are those every rule offers
+    initiation: tuple[SelfLoopBlocker | RepeatLimit, ...] = ()
 
     def __post_init__(self) -> None:
         if self.n_features is None:
@@ -113,7 +116,7 @@ class Agent:
     def state(self, ctx: OptionContext) -> State:
         """The learner's view of the current sensation: the winner, the activations unless
         the learner says ``needs_features = False``, and the options available there."""
-        available = self.blocker.available(ctx.winner) if self.blocker is not None else None
+        available = self.offered(ctx.winner)
         if not getattr(self.learner, "needs_features", True):
             return State(ctx.winner, _EMPTY, available)
         activations = self.features.activations(ctx.observation)
@@ -123,6 +126,18 @@ class Agent:
             padded[: min(n, len(activations))] = activations[:n]
             activations = padded
         return State(ctx.winner, activations, available)
+
+    def offered(self, state: int) -> NDArray[np.bool_] | None:
+        """The options every initiation rule offers in ``state`` (None: all); if the rules
+        together offer none, every option is offered again."""
+        mask: NDArray[np.bool_] | None = None
+        for rule in self.initiation:
+            offered = rule.available(state)
+            if offered is not None:
+                mask = offered if mask is None else mask & offered
+        if mask is not None and not mask.any():
+            return None
+        return mask
 
 
 def build_options(
@@ -179,10 +194,20 @@ def build_agent(
         train_features=bool(agent_config.train_features_during_task),
         n_features=n_features,
         causal_map=causal_map,
-        blocker=SelfLoopBlocker(len(options))
-        if getattr(agent_config.actions, "block_self_loops", False)
-        else None,
+        initiation=_initiation_rules(agent_config.actions, features.max_units, len(options)),
     )
+
+
+def _initiation_rules(
+    actions: Any, n_states: int, n_options: int
+) -> tuple[SelfLoopBlocker | RepeatLimit, ...]:
+    rules: list[SelfLoopBlocker | RepeatLimit] = []
+    if getattr(actions, "block_self_loops", False):
+        rules.append(SelfLoopBlocker(n_options))
+    limit = getattr(actions, "max_repeats", None)
+    if limit is not None:
+        rules.append(RepeatLimit(n_states, n_options, limit))
+    return tuple(rules)
 
 
 @dataclass
@@ -281,8 +306,8 @@ def run_episode(
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
     buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
-    if agent.blocker is not None:
-        agent.blocker.reset()
+    for rule in agent.initiation:
+        rule.reset()
     state = agent.state(ctx)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
     decisions = 0
@@ -300,8 +325,8 @@ def run_episode(
             buffer.add(ctx.start_winner, action, ctx, ctx.episode_return - return_before)
         if winners is not None:
             winners.append(ctx.winner)
-        if agent.blocker is not None:
-            agent.blocker.update(ctx.start_winner, action, ctx.winner)
+        for rule in agent.initiation:
+            rule.update(ctx.start_winner, action, ctx.winner)
         state = agent.state(ctx)
         if ctx.done:
             if learn:

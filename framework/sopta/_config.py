@@ -112,6 +112,15 @@ def build_models(registry: Registry) -> ConfigModels:
                 "sets learned within the episode; learners choose among the offered options)",
             ),
         ),
+        max_repeats=(
+            int | None,
+            Field(
+                None,
+                ge=1,
+                description="an option is offered at most this many times per episode in the "
+                "same distinctive state (ends cycles of options); null: no limit",
+            ),
+        ),
     )
     actions_union = Annotated[
         Union[PrimitiveActions, option_actions],  # noqa: UP007

@@ -22,6 +22,7 @@ __all__ = [
     "Option",
     "OptionContext",
     "PrimitiveOption",
+    "RepeatLimit",
     "SelfLoopBlocker",
 ]
 
@@ -248,3 +249,40 @@ class SelfLoopBlocker:
         if state != self._state or self._blocked.all():
             return None
         return ~self._blocked
+
+
+class RepeatLimit:
+    """Initiation sets learned within an episode: an option is offered at most ``limit`` times
+    per episode in the same distinctive state.
+
+    A deterministic world and a memoryless policy repeat a cycle of options (s1 -a-> s2 -b->
+    s1 -a-> ...) for ever once they enter it; a cycle runs each of its (state, option) decisions
+    again and again, so a cap on how often one decision may be taken in an episode ends every
+    cycle after ``limit`` rounds, while a path that passes a look-alike place a few times with
+    the same option stays possible. If every option of a state has reached the cap, all are
+    offered again.
+    """
+
+    __slots__ = ("_counts", "limit")
+
+    def __init__(self, n_states: int, n_options: int, limit: int) -> None:
+        if limit < 1:
+            raise SoptaError(f"max_repeats must be at least 1, got {limit}")
+        self.limit = int(limit)
+        self._counts = np.zeros((n_states, n_options), dtype=np.int64)
+
+    def reset(self) -> None:
+        """A new episode: nothing has been chosen yet."""
+        self._counts[:] = 0
+
+    def update(self, start: int, option: int, end: int) -> None:
+        """Option ``option`` ran from state ``start`` (and ended in ``end``)."""
+        if 0 <= start < len(self._counts):
+            self._counts[start, option] += 1
+
+    def available(self, state: int) -> NDArray[np.bool_] | None:
+        """The options offered in ``state``: a mask, or None when all are."""
+        if not 0 <= state < len(self._counts):
+            return None
+        offered = self._counts[state] < self.limit
+        return None if offered.all() or not offered.any() else offered
