@@ -27,6 +27,7 @@ COMPONENTS = {
     ("control_law", "fixed_steps"),
     ("learner", "q_learning"),
     ("runner", "threads"),
+    ("causal_map", "transition_log"),
 }
 
 
@@ -92,17 +93,19 @@ def installed_plugin(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Path]
 def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
     files, snippets = doc_blocks()
     modules = {"world", "explorer", "features", "control_law", "learner", "runner", "__init__"}
+    modules.add("causal_map")
     assert {f"sopta_gridroom/{m}.py" for m in modules} <= set(files)
     assert {"pyproject.toml", "gridroom.yaml"} <= set(files)
     assert len(snippets) == 2, "the testing examples are missing"
     text = DOC.read_text(encoding="utf-8")
-    for heading in ("A world", "An explorer", "A feature learner", "A control law", "A learner"):
+    headings = ("A world", "An explorer", "A feature learner", "A control law", "A learner")
+    for heading in (*headings, "A runner", "A causal map"):
         assert f"## {heading}\n" in text
     # every abstract method of every interface is in the guide's tables
     import sopta
 
     interfaces = (sopta.World, sopta.Explorer, sopta.FeatureLearner, sopta.ControlLaw)
-    for interface in (*interfaces, sopta.Learner, sopta.Runner, sopta.Sensor):
+    for interface in (*interfaces, sopta.Learner, sopta.Runner, sopta.Sensor, sopta.CausalMap):
         for method in sorted(getattr(interface, "__abstractmethods__", ())):
             assert f"`{method}" in text, f"{interface.__name__}.{method} is not documented"
 
