@@ -195,3 +195,46 @@ def test_compare_shows_a_row_per_feature_set(experiment_dir: Path, capsys) -> No
     ]
     assert main(["compare", str(experiment_dir)]) == 0
     assert capsys.readouterr().out.count("[feature") == 4  # rich may wrap the rest of a label
+
+
+def test_map_size_counts_states_transitions_and_deterministic_pairs() -> None:
+    from sopta import Transitions
+    from sopta._map_command import map_size
+
+    causal_map = TransitionCounts(n_states=4, n_options=2)
+    rows = [(0, 0, 1), (0, 0, 1), (0, 1, 2), (0, 1, 3), (1, 0, 2)]  # (0, 0) deterministic
+    n = len(rows)
+    causal_map.record(
+        Transitions(
+            state=np.array([r[0] for r in rows]),
+            option=np.array([r[1] for r in rows]),
+            next_state=np.array([r[2] for r in rows]),
+            steps=np.full(n, 3),
+            reward=np.zeros(n),
+            pose=np.zeros((n, 3)),
+            terminated=np.zeros(n, dtype=bool),
+            truncated=np.zeros(n, dtype=bool),
+        )
+    )
+    size = map_size(causal_map)
+    assert size["states"] == 4 and size["transitions"] == 4 and size["executions"] == 5
+    # pairs tried twice or more: (0, 0) -> always 1, (0, 1) -> 2 or 3; (1, 0) was tried once
+    assert size["pairs_tried"] == 2 and size["deterministic_share"] == 0.5
+    assert size["top_outcome_share"] == pytest.approx((2 + 1 + 1) / 5)
+
+
+def test_sopta_map_prints_the_size_and_writes_the_picture(experiment_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    picture = experiment_dir.parent / "map.png"
+    assert main(["map", str(experiment_dir), "--run", "1", "--out", str(picture)]) == 0
+    text = capsys.readouterr().out
+    assert text.startswith("options (run 1): ") and "deterministic" in text
+    assert picture.stat().st_size > 10_000
+    assert main(["map", str(experiment_dir), "--run", "2", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert set(report["conditions"]) == {"options"}  # primitives have no high-level actions
+    causal_map = TransitionCounts.load(
+        ResultsStore(experiment_dir).run_dir("options", 2) / "causal_map.npz"
+    )
+    assert report["conditions"]["options"]["executions"] == int(causal_map.count.sum())
+    assert main(["map", str(experiment_dir), "--run", "9"]) == 2
+    assert "no causal map" in capsys.readouterr().err

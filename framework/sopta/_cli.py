@@ -143,6 +143,15 @@ def _parser() -> argparse.ArgumentParser:
     inspect.add_argument(
         "--block", type=int, default=100, help="training episodes per goal-share block"
     )
+
+    causal = sub.add_parser(
+        "map", help="a run's causal map: its size, and its picture on the world's map"
+    )
+    causal.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    causal.add_argument("--run", type=int, default=0, help="which run (default 0)")
+    causal.add_argument("--condition", help="which condition (default: all with options)")
+    causal.add_argument("--out", type=Path, help="the picture's PNG (one condition)")
+    causal.add_argument("--json", action="store_true", help="print JSON")
     return parser
 
 
@@ -214,6 +223,12 @@ def _dispatch(args: argparse.Namespace) -> int:
         from ._commands import plot_cli
 
         return plot_cli(args.target, args.out)
+    if command == "map":
+        from ._map_command import map_cli
+
+        return map_cli(
+            args.dir, run=args.run, condition=args.condition, out=args.out, as_json=args.json
+        )
     if command == "inspect":
         from ._inspect import inspect_cli
 
