@@ -115,6 +115,27 @@ def test_run_prints_a_summary_and_refuses_a_used_directory(tmp_path: Path, good:
     assert "figure4_learning_curves.png" in plot.stdout
 
 
+def test_run_conditions_runs_a_subset_with_the_same_numbers(tmp_path: Path, good: Path) -> None:
+    text = good.read_text() + (
+        "conditions:\n  small: {agent.feature_learner.units: 3}\n  default: {}\n"
+        "  large: {agent.feature_learner.units: 6}\n"
+    )
+    good.write_text(text, encoding="utf-8")
+    whole, part = tmp_path / "whole", tmp_path / "part"
+    assert sopta("run", str(good), "--out", str(whole), "--quiet").returncode == 0
+    result = sopta("run", str(good), "--out", str(part), "--quiet", "--conditions", "large,small")
+    assert result.returncode == 0, result.stderr
+    summary = json.loads((part / "summary.json").read_text())
+    assert list(summary["conditions"]) == ["large", "small"]
+    for name in ("large", "small"):
+        for run in (0, 1):
+            log = f"conditions/{name}/run-{run}/episodes.csv"
+            ret = [line.split(",")[1] for line in (part / log).read_text().splitlines()]
+            assert ret == [line.split(",")[1] for line in (whole / log).read_text().splitlines()]
+    unknown = sopta("run", str(good), "--out", str(tmp_path / "x"), "--conditions", "huge")
+    assert unknown.returncode == 2 and "unknown condition(s) huge" in unknown.stderr
+
+
 def test_plugins_json_lists_records_with_the_documented_fields() -> None:
     result = sopta("plugins", "--json")
     assert result.returncode == 0, result.stderr

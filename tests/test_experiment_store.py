@@ -60,7 +60,7 @@ def test_run_writes_the_whole_store(tmp_path: Path) -> None:
     assert meta["experiment"] == "fake-demo" and meta["sopta_version"] == sopta.__version__
     assert "fake_plugin" in meta["plugins"]
     log = (out / "conditions" / "options" / "run-0" / "episodes.csv").read_text().splitlines()
-    assert log[0] == "episode,ret,steps,decisions,collisions,reached_goal,wall_s"
+    assert log[0] == "episode,ret,steps,decisions,collisions,reached_goal,wall_s,peeks"
     assert len(log) == 7
     assert (out / "figures" / "figure4_learning_curves.png").is_file()
     assert (out / "figures" / "figure3_prototypes.png").is_file()

@@ -6,9 +6,11 @@ tests) and never from the private ``sopta._*`` modules.
 
 from ._bench import measure_rate, ratio_record
 from ._errors import ConfigError, PluginError, SoptaError
+from ._experience import RecordingWorld, TransitionRecorder
 from ._hookspecs import hookimpl, hookspec
 from ._inputs import checked_input, checked_samples
 from ._interfaces import (
+    BoolArray,
     BuildContext,
     ControlLaw,
     ExplorationReport,
@@ -16,12 +18,14 @@ from ._interfaces import (
     FeatureLearner,
     FloatArray,
     IntArray,
+    LearnedControlLaw,
     Learner,
     Option,
     Runner,
     Sensor,
     State,
     Step,
+    Transitions,
     World,
 )
 from ._jobs import THREAD_ENV_VARS, JobFailure, available_cores, limit_threads, run_job
@@ -49,6 +53,7 @@ __all__ = [
     "WINNER_NO_UNITS",
     "WINNER_WRONG_LENGTH",
     "BenchRecord",
+    "BoolArray",
     "BenchmarkSpec",
     "BuildContext",
     "ComponentConfig",
@@ -62,17 +67,21 @@ __all__ = [
     "FloatArray",
     "IntArray",
     "JobFailure",
+    "LearnedControlLaw",
     "Learner",
     "Option",
     "OptionContext",
     "PluginError",
     "PrimitiveOption",
+    "RecordingWorld",
     "Registry",
     "Runner",
     "Sensor",
     "SoptaError",
     "State",
     "Step",
+    "TransitionRecorder",
+    "Transitions",
     "World",
     "__version__",
     "atomic_write_bytes",

@@ -18,11 +18,13 @@ from typing import Any
 import numpy as np
 
 from ._errors import SoptaError
+from ._experience import TransitionRecorder
 from ._interfaces import (
     BuildContext,
     ExplorationReport,
     FeatureLearner,
     FloatArray,
+    LearnedControlLaw,
     Learner,
     Option,
     State,
@@ -37,6 +39,7 @@ __all__ = [
     "build_agent",
     "build_world",
     "learn_features",
+    "learned_laws",
     "run_episode",
     "seeds_for",
 ]
@@ -64,14 +67,24 @@ def build_world(agent_config: Any, registry: Registry, config_dir: Path, seed: i
 
 
 def learn_features(
-    agent_config: Any, registry: Registry, config_dir: Path, seed: int
+    agent_config: Any,
+    registry: Registry,
+    config_dir: Path,
+    seed: int,
+    *,
+    recorder: TransitionRecorder | None = None,
 ) -> tuple[FeatureLearner, ExplorationReport]:
-    """Phase 1: explore with primitive actions and train the feature learner."""
+    """Phase 1: explore with primitive actions and train the feature learner.
+
+    With a ``recorder``, the walk's primitive transitions are recorded too (for control laws
+    that learn from them, ``LearnedControlLaw``); the walk itself is the same either way.
+    """
     world = build_world(agent_config, registry, config_dir, seed)
     ctx = BuildContext(config_dir=config_dir, seed=seed, observation_size=world.observation_size)
     learner = registry.build("feature_learner", agent_config.feature_learner, ctx)
     explorer = registry.build("explorer", agent_config.explorer, ctx)
-    report = explorer.explore(world, learner, np.random.default_rng(seed))
+    walked = recorder.wrap(world) if recorder is not None else world
+    report = explorer.explore(walked, learner, np.random.default_rng(seed))
     return learner, report
 
 
@@ -113,6 +126,18 @@ def build_options(
             a, labels[a], [registry.build("control_law", law, ctx) for law in actions.laws]
         )
         for a in range(len(names))
+    ]
+
+
+def learned_laws(options: list[Option]) -> list[tuple[int, LearnedControlLaw]]:
+    """``(index in the option's laws, law)`` of every control law that learns from experience,
+    over all options (each option holds its own instances)."""
+    return [
+        (index, law)
+        for option in options
+        if isinstance(option, ControlLawOption)
+        for index, law in enumerate(option.laws)
+        if isinstance(law, LearnedControlLaw)
     ]
 
 
@@ -158,6 +183,8 @@ class EpisodeRecord:
     collisions: int
     reached_goal: bool
     wall_s: float
+    #: lookahead calls (``OptionContext.peek``) in the episode: free looks into the future
+    peeks: int = 0
     trajectory: list[list[float]] | None = field(default=None, repr=False)
     option_starts: list[list[float]] | None = field(default=None, repr=False)
     option_names: list[str] | None = field(default=None, repr=False)
@@ -217,6 +244,7 @@ def run_episode(
         collisions=ctx.collisions,
         reached_goal=bool(ctx.terminated),
         wall_s=time.perf_counter() - start,
+        peeks=ctx.episode_peeks,
         trajectory=[p.tolist() for p in ctx.trajectory] if ctx.trajectory is not None else None,
         option_starts=starts,
         option_names=chosen,

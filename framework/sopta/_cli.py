@@ -34,6 +34,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--runner", help="runner type to use instead of the config's (local, ray)")
     run.add_argument("--workers", type=int, help="local runner: number of worker processes")
     run.add_argument("--resume", action="store_true", help="finish an interrupted run in --out")
+    run.add_argument(
+        "--conditions",
+        help="run only these conditions (comma-separated names); each run's numbers are the "
+        "same as in the whole experiment (seeds depend on the run only)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress display")
 
     validate = sub.add_parser("validate", help="validate config files (exit 0 only if all are)")

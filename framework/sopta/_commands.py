@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -10,7 +11,7 @@ from typing import Any
 
 import numpy as np
 
-from ._config import load_experiment
+from ._config import ResolvedExperiment, load_experiment
 from ._errors import SoptaError
 from ._experiment import run_experiment
 from ._registry import Registry, get_registry
@@ -28,12 +29,35 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     if args.workers is not None:
         overrides.append(f"runner.workers={args.workers}")
     experiment = load_experiment(args.config, overrides)
+    if getattr(args, "conditions", None):
+        experiment = _select_conditions(experiment, args.conditions.split(","))
     out = args.out or Path("runs") / experiment.name
     quiet = args.quiet or not sys.stderr.isatty()
     summary = run_experiment(experiment, out, resume=args.resume, quiet=quiet)
     print(format_summary(summary))
     print(f"results in {out} (summary.json, figures/)")
     return 0
+
+
+def _select_conditions(experiment: ResolvedExperiment, names: list[str]) -> ResolvedExperiment:
+    """The experiment restricted to ``names``: a smaller experiment of its own (its own config
+    hash), whose runs give the numbers the same conditions give in the whole one."""
+    wanted = [name.strip() for name in names if name.strip()]
+    unknown = [name for name in wanted if name not in experiment.conditions]
+    if unknown or not wanted:
+        raise SoptaError(
+            f"--conditions: unknown condition(s) {', '.join(unknown) or '(none given)'}; "
+            f"{experiment.path or 'the config'} has {', '.join(experiment.conditions)}"
+        )
+    raw = experiment.config.conditions
+    config = experiment.config.model_copy(
+        update={"conditions": {name: raw[name] for name in wanted if name in raw}}
+    )
+    return dataclasses.replace(
+        experiment,
+        config=config,
+        conditions={name: experiment.conditions[name] for name in wanted},
+    )
 
 
 def plot_cli(target: Sequence[str], out: Path | None) -> int:

@@ -11,7 +11,14 @@ from pathlib import Path
 from typing import Any
 
 from ._config import ResolvedExperiment, config_hash, dump_yaml
-from ._experiment_jobs import FeatureJob, TaskJob, feature_hash, feature_job, task_job
+from ._experiment_jobs import (
+    FeatureJob,
+    TaskJob,
+    feature_hash,
+    feature_job,
+    law_key,
+    task_job,
+)
 from ._interfaces import BuildContext, Runner
 from ._progress import Progress
 from ._registry import Registry
@@ -63,6 +70,12 @@ def run_experiment(
     config_dir = str(experiment.config_dir.resolve())
     agents = {name: agent.model_dump(mode="json") for name, agent in experiment.conditions.items()}
     hashes = {name: feature_hash(agent) for name, agent in agents.items()}
+    # the control laws of every condition sharing a feature set: those that learn from the
+    # exploration walk are fitted by the feature job, beside the features
+    laws: dict[str, dict[str, dict[str, Any]]] = {}
+    for name, agent in agents.items():
+        for law in agent["actions"].get("laws", []):
+            laws.setdefault(hashes[name], {})[law_key(law)] = law
 
     feature_jobs: list[FeatureJob] = []
     seen: set[tuple[str, int]] = set()
@@ -74,7 +87,16 @@ def run_experiment(
                 continue
             seen.add(key)
             feature_jobs.append(
-                FeatureJob(str(out), hashes[name], run, config.seed, agent, config_dir, plugins)
+                FeatureJob(
+                    str(out),
+                    hashes[name],
+                    run,
+                    config.seed,
+                    agent,
+                    config_dir,
+                    plugins,
+                    laws=tuple(laws.get(hashes[name], {}).values()),
+                )
             )
     task_jobs = [
         TaskJob(

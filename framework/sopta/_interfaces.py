@@ -11,7 +11,7 @@ from abc import ABC, abstractmethod
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, NamedTuple, TypeVar
+from typing import TYPE_CHECKING, Any, NamedTuple, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +21,7 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "BuildContext",
@@ -28,12 +29,14 @@ __all__ = [
     "ExplorationReport",
     "Explorer",
     "FeatureLearner",
+    "LearnedControlLaw",
     "Learner",
     "Option",
     "Runner",
     "Sensor",
     "State",
     "Step",
+    "Transitions",
     "World",
 ]
 
@@ -141,6 +144,17 @@ class World(ABC):
     @abstractmethod
     def peek(self, action: int) -> FloatArray:
         """Return the observation the action would produce, without changing any state."""
+
+    def inverse_action(self, action: int) -> int | None:
+        """The primitive that undoes ``action``, or None when no primitive does.
+
+        Undoing means: from any pose where ``action`` moved the robot without colliding,
+        taking the inverse right after brings the robot back to the pose it started from (the
+        laser maze: ahead <-> back, left <-> right). A robot that samples a gradient by trying a
+        primitive and coming back (hill climbing's ``sampled`` mode) needs it. Default: None,
+        irreversible actions.
+        """
+        return None
 
     @abstractmethod
     def observe(self) -> FloatArray:
@@ -297,6 +311,61 @@ class ControlLaw(ABC):
         ``action`` is the primitive the enclosing option is built on (trajectory following
         repeats it; hill climbing ignores it).
         """
+
+
+@dataclass(frozen=True, slots=True)
+class Transitions:
+    """Primitive transitions ``(x_t, a_t, x_t+1)`` an agent experienced, in the order seen.
+
+    Attributes:
+        observations: the sensations ``x_t`` before each move, shape (n, dim).
+        actions: the primitives ``a_t``, shape (n,).
+        next_observations: the sensations ``x_t+1`` right after, shape (n, dim).
+        collided: the move collided (and was undone), shape (n,).
+        n_actions: the world's number of primitives (some may never have been taken).
+    """
+
+    observations: FloatArray
+    actions: IntArray
+    next_observations: FloatArray
+    collided: BoolArray
+    n_actions: int
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+class LearnedControlLaw(ControlLaw):
+    """A control law that learns from the agent's own experience before the task.
+
+    The core records the primitive transitions of the exploration phase (the walk that trains
+    the features; ``sopta.TransitionRecorder``), and once the features are learned it calls
+    :meth:`fit` once per run and saves the law with :meth:`save` beside the features; every
+    task run of a condition that uses the law restores it with :meth:`load` (so conditions that
+    share a feature set share the fit). Nothing but the transitions and the learned features
+    is given: a law learns what a robot could learn from its own walk.
+    """
+
+    #: the most transitions :meth:`fit` wants (the recorder keeps the first this many);
+    #: None: all of them
+    max_transitions: int | None = None
+
+    @abstractmethod
+    def fit(
+        self, transitions: Transitions, features: FeatureLearner, rng: np.random.Generator
+    ) -> dict[str, Any]:
+        """Learn from ``transitions`` seen with ``features`` learned; return the fit report
+        (JSON-able; at least the held-out error), which the core writes into the results
+        store."""
+
+    @abstractmethod
+    def save(self, path: str | Path) -> None:
+        """Write the fitted state to ``path`` in a safe format (no pickle)."""
+
+    @abstractmethod
+    def load(self, path: str | Path) -> None:
+        """Restore the state written by ``save``; a foreign or corrupted file, or one fitted
+        for other features, raises SoptaError."""
 
 
 class Option(ABC):

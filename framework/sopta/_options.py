@@ -27,7 +27,8 @@ class OptionContext:
         observation: current sensation; winner: its winning unit.
         start_winner: the winner when the current option started.
         steps: primitive steps of the current option; reward: its discounted reward.
-        episode_steps, episode_return, collisions: totals over the episode.
+        peeks: lookahead calls (:meth:`peek`) of the current option.
+        episode_steps, episode_return, collisions, episode_peeks: totals over the episode.
         terminated, truncated: the episode has ended (goal / step cap).
         collided: the last step collided.
         trajectory: list of poses after every step when recording, else None.
@@ -37,11 +38,13 @@ class OptionContext:
         "_discount",
         "collided",
         "collisions",
+        "episode_peeks",
         "episode_return",
         "episode_steps",
         "features",
         "gamma",
         "observation",
+        "peeks",
         "reward",
         "start_winner",
         "steps",
@@ -75,6 +78,8 @@ class OptionContext:
         self.steps = 0
         self.reward = 0.0
         self._discount = 1.0
+        self.peeks = 0
+        self.episode_peeks = 0
         self.episode_steps = 0
         self.episode_return = 0.0
         self.collisions = 0
@@ -94,6 +99,7 @@ class OptionContext:
         self.steps = 0
         self.reward = 0.0
         self._discount = 1.0
+        self.peeks = 0
 
     def step(self, action: int) -> bool:
         """Take one primitive step; return True while the episode goes on."""
@@ -119,7 +125,15 @@ class OptionContext:
         return not (result.terminated or result.truncated)
 
     def peek(self, action: int) -> FloatArray:
-        """The sensation ``action`` would produce, without moving."""
+        """The sensation ``action`` would produce, without moving.
+
+        A look into the future that a real robot does not have (the simulator answers it for
+        free), so every call is counted: ``peeks`` for the option, ``episode_peeks`` for the
+        episode (the episode log's ``peeks`` column). Control laws must look ahead through
+        this method, never through ``world.peek``, so that the count is honest.
+        """
+        self.peeks += 1
+        self.episode_peeks += 1
         return self.world.peek(action)
 
 

@@ -35,7 +35,16 @@ from ._state_io import atomic_write_bytes
 
 __all__ = ["EPISODE_FIELDS", "ResultsStore", "finite_json", "read_json", "write_json"]
 
-EPISODE_FIELDS = ("episode", "ret", "steps", "decisions", "collisions", "reached_goal", "wall_s")
+EPISODE_FIELDS = (
+    "episode",
+    "ret",
+    "steps",
+    "decisions",
+    "collisions",
+    "reached_goal",
+    "wall_s",
+    "peeks",  # lookahead calls (OptionContext.peek): free looks no real robot has
+)
 
 
 def finite_json(data: Any) -> Any:

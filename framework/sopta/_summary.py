@@ -25,7 +25,7 @@ def summarize_store(
 
     out: dict[str, Any] = {"experiment": name, "wall_s": wall_s, "conditions": {}}
     for condition in conditions:
-        finals, reached, decisions, steps = [], [], [], []
+        finals, reached, decisions, steps, peeks = [], [], [], [], []
         episodes = 0
         for run in range(runs):
             if not store.run_done(condition, run):
@@ -33,6 +33,7 @@ def summarize_store(
             log = store.read_episodes(condition, run)
             episodes = len(log["ret"])
             finals.append(float(log["ret"][-final_window:].mean()))
+            peeks.append(float(log["peeks"].mean()) if episodes else 0.0)
             result = read_json(store.result_file(condition, run))
             greedy = result.get("greedy")
             if greedy is not None:
@@ -45,6 +46,8 @@ def summarize_store(
             "episodes": episodes,
             "final_return": summarize(np.array(finals)),
             "final_returns": finals,
+            # lookahead calls per training episode, mean over the runs: the price of peeking
+            "peeks_per_episode": float(np.mean(peeks)) if peeks else None,
             "greedy": {
                 "reached_goal": float(np.mean(reached)) if reached else None,
                 "decisions_to_goal": float(np.median(decisions)) if decisions else None,
@@ -76,5 +79,7 @@ def format_summary(summary: dict[str, Any]) -> str:
                 f", median {greedy['decisions_to_goal']:.0f} decisions / "
                 f"{greedy['steps_to_goal']:.0f} steps"
             )
+        if cond.get("peeks_per_episode"):
+            text += f"; {cond['peeks_per_episode']:.0f} peeks/episode"
         lines.append(text)
     return "\n".join(lines)

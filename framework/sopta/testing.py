@@ -116,6 +116,12 @@ class FakeWorld(World):
         pose, _ = self._moved(action)
         return self.sensor.sense(pose)
 
+    def inverse_action(self, action: int) -> int:
+        """ahead <-> back, left <-> right."""
+        if not 0 <= action < 4:
+            raise SoptaError(f"unknown action {action}")
+        return (1, 0, 3, 2)[action]
+
     def observe(self) -> FloatArray:
         return self.sensor.sense(self._pose)
 

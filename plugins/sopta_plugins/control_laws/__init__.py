@@ -1,22 +1,28 @@
 """Built-in sopta plugin: ``control_laws``, the paper's trajectory-following and hill-climbing
-control laws. The core composes them into options (``sopta.ControlLawOption``): the paper's
-``tf-<action>-then-hillclimb``. See docs/learning.md.
+control laws, and hill climbing on learned gradient predictions (``learned_hill_climbing``, the
+paper's Future Work). The core composes them into options (``sopta.ControlLawOption``): the
+paper's ``tf-<action>-then-hillclimb``. See docs/learning.md.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
-from pydantic import Field
+from pydantic import BaseModel, ConfigDict, Field
 
 import sopta
 from sopta import BenchmarkSpec, BuildContext, ComponentConfig, ComponentSpec
 
 from ._laws import HillClimbing, TrajectoryFollowing
+from ._learned import LearnedHillClimbing
+from ._predictors import RidgeGradientPredictor
 
 __all__ = [
     "HillClimbing",
     "HillClimbingConfig",
+    "LearnedHillClimbing",
+    "LearnedHillClimbingConfig",
+    "RidgeGradientPredictor",
     "TrajectoryFollowing",
     "TrajectoryFollowingConfig",
 ]
@@ -33,10 +39,21 @@ class TrajectoryFollowingConfig(ComponentConfig):
 
 
 class HillClimbingConfig(ComponentConfig):
-    """Config of ``hill_climbing``: climb the winning unit's activation with lookahead."""
+    """Config of ``hill_climbing``: climb the winning unit's activation on measured gradients
+    (the world's lookahead, or sampled by moving there and back)."""
 
     type: Literal["hill_climbing"] = "hill_climbing"
-    max_steps: int = Field(200, ge=1, description="cap on primitive steps per run of the law")
+    mode: Literal["lookahead", "sampled"] = Field(
+        "lookahead",
+        description="measure each gradient by the world's lookahead (peek: free, counted) or "
+        "by executing the primitive and its inverse (sampled: real steps, as a robot would)",
+    )
+    max_steps: int = Field(
+        200,
+        ge=1,
+        description="cap on climbing moves per run of the law (one primitive step each; "
+        "sampled mode adds up to 2 per primitive to measure the gradients)",
+    )
     stop_rule: Literal["nonpositive", "negative"] = Field(
         "nonpositive",
         description="stop when every gradient is <= tolerance (nonpositive) or, the paper's "
@@ -50,6 +67,59 @@ class HillClimbingConfig(ComponentConfig):
     )
     accelerate: bool = Field(
         True, description="numba gradient kernel (true) or the numpy reference (false)"
+    )
+
+
+class RidgeModelConfig(BaseModel):
+    """The gradient predictor: one ridge regression per primitive on the sensation."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    type: Literal["ridge"] = Field("ridge", description="model family")
+    predicts: Literal["sensation", "activation"] = Field(
+        "sensation",
+        description="sensation: a forward model of the sensation change, gradients computed "
+        "from the predicted sensation; activation: the change of every unit's activation",
+    )
+    ridge: float = Field(
+        1e-4,
+        ge=0.0,
+        description="L2 penalty, relative to the mean diagonal of X'X (free of sensor units)",
+    )
+
+
+class LearnedHillClimbingConfig(ComponentConfig):
+    """Config of ``learned_hill_climbing``: climb the winning unit's activation on gradients
+    predicted from the sensation by a model fitted on the exploration walk (no lookahead)."""
+
+    type: Literal["learned_hill_climbing"] = "learned_hill_climbing"
+    model: RidgeModelConfig = Field(
+        default_factory=RidgeModelConfig, description="the gradient predictor"
+    )
+    holdout: float = Field(
+        0.2,
+        ge=0.0,
+        lt=1.0,
+        description="share of the walk's transitions (the last ones) held out of the fit to "
+        "measure its error (fit report)",
+    )
+    max_transitions: int | None = Field(
+        100_000, ge=1, description="fit on at most the walk's first this many transitions"
+    )
+    max_steps: int = Field(200, ge=1, description="cap on climbing moves per run of the law")
+    tolerance: float = Field(
+        0.0, ge=0.0, description="predicted gradients within this of zero count as zero"
+    )
+    target: Literal["current_winner", "start_winner"] = Field(
+        "current_winner",
+        description="climb the unit winning at each step, or the unit that won when the "
+        "climb started",
+    )
+    on_drop: Literal["retry", "undo", "stop"] = Field(
+        "retry",
+        description="when a move lowers the activation it was predicted to raise: step back "
+        "with the inverse primitive and try the next-best predicted primitive (retry), step "
+        "back and stop (undo), or stop there (stop)",
     )
 
 
@@ -68,6 +138,22 @@ def build_hill_climbing(config: HillClimbingConfig, ctx: BuildContext) -> HillCl
         tolerance=config.tolerance,
         target=config.target,
         accelerate=config.accelerate,
+        mode=config.mode,
+    )
+
+
+def build_learned_hill_climbing(
+    config: LearnedHillClimbingConfig, ctx: BuildContext
+) -> LearnedHillClimbing:
+    return LearnedHillClimbing(
+        predicts=config.model.predicts,
+        ridge=config.model.ridge,
+        holdout=config.holdout,
+        max_transitions=config.max_transitions,
+        max_steps=config.max_steps,
+        tolerance=config.tolerance,
+        target=config.target,
+        on_drop=config.on_drop,
     )
 
 
@@ -85,7 +171,15 @@ def sopta_control_laws() -> list[ComponentSpec]:
             name="hill_climbing",
             factory=build_hill_climbing,
             config_model=HillClimbingConfig,
-            description="climb the winning unit's activation by lookahead on every primitive",
+            description="climb the winning unit's activation on gradients measured by "
+            "lookahead (peek) or sampled by moving there and back",
+        ),
+        ComponentSpec(
+            name="learned_hill_climbing",
+            factory=build_learned_hill_climbing,
+            config_model=LearnedHillClimbingConfig,
+            description="climb the winning unit's activation on gradients predicted from "
+            "the sensation, learned from the exploration walk (no lookahead)",
         ),
     ]
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext
+from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError, World
 
 __all__ = ["HillClimbing", "TrajectoryFollowing", "activation_gradients"]
 
@@ -76,7 +76,19 @@ class HillClimbing(ControlLaw):
     * ``"start_winner"``: ``j`` is the winner when hill climbing started, kept to the end (the
       prototype trajectory following just reached), even if another unit wins mid-climb.
 
-    Also stops after ``max_steps`` steps or when the episode ends.
+    How each ``g_a`` is measured (``mode``):
+
+    * ``"lookahead"`` (default): ``x_a = ctx.peek(a)``, the simulator's answer to "what would
+      I see", free of charge in steps, collisions and time, and counted in ``ctx.peeks``.
+    * ``"sampled"``: the way a robot would, by executing ``a`` and then its inverse
+      (``world.inverse_action(a)``: ahead <-> back, left <-> right) in the world, reading
+      ``x_a`` in between. Every sampling step is a real primitive step (counted in the
+      episode's steps, collisions and reward, and it can reach the goal); a sampled move that
+      collides is not undone (the robot did not move) and its ``g_a`` is read from the fresh
+      sensation at the same pose. One climbing move therefore costs up to ``2 n_actions + 1``
+      primitive steps (9 in the T-maze). Without noise it climbs exactly like lookahead.
+
+    Also stops after ``max_steps`` climbing moves or when the episode ends.
 
     The gradients come from a numba kernel (``accelerate=True``) or the numpy reference
     :func:`activation_gradients`; the two agree to rounding (the sums of squares are added in
@@ -91,11 +103,15 @@ class HillClimbing(ControlLaw):
         tolerance: float = 0.0,
         target: str = "current_winner",
         accelerate: bool = True,
+        mode: str = "lookahead",
     ) -> None:
         if stop_rule not in ("nonpositive", "negative"):
             raise ValueError(f"unknown stop_rule {stop_rule!r}")
         if target not in ("current_winner", "start_winner"):
             raise ValueError(f"unknown target {target!r}")
+        if mode not in ("lookahead", "sampled"):
+            raise ValueError(f"unknown mode {mode!r}")
+        self.mode = mode
         self.max_steps = int(max_steps)
         self.stop_rule = stop_rule
         self.tolerance = float(tolerance)
@@ -121,10 +137,17 @@ class HillClimbing(ControlLaw):
         threshold = self._threshold
         strict = self._strict
         accelerate = self.accelerate
+        inverse = _inverses(ctx.world) if self.mode == "sampled" else None
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
-            if fast:
+            if inverse is not None:
+                sampled = _sample_gradients(ctx, unit, inverse)
+                if sampled is None:
+                    return  # the episode ended while sampling
+                best = int(np.argmax(sampled))  # lowest index on ties
+                best_gradient = float(sampled[best])
+            elif fast:
                 assert buffer is not None
                 for a in range(n_actions):
                     buffer[a] = ctx.peek(a)
@@ -146,6 +169,35 @@ class HillClimbing(ControlLaw):
                 return
             if not ctx.step(best):
                 return
+
+
+def _inverses(world: World) -> tuple[int, ...]:
+    inverse = tuple(world.inverse_action(a) for a in range(world.n_actions))
+    missing = [world.action_names[a] for a, inv in enumerate(inverse) if inv is None]
+    if missing:
+        raise SoptaError(
+            f"hill_climbing mode 'sampled' needs every primitive to have an inverse, but "
+            f"{type(world).__name__} gives none for {', '.join(missing)} "
+            "(World.inverse_action); use mode 'lookahead'"
+        )
+    return tuple(int(inv) for inv in inverse if inv is not None)
+
+
+def _sample_gradients(ctx: OptionContext, unit: int, inverse: tuple[int, ...]) -> FloatArray | None:
+    """``g_a = a_j(x_a) - a_j(x)`` for every primitive, measured by taking ``a`` and then its
+    inverse; None when the episode ended on the way (goal or step cap)."""
+    features = ctx.features
+    here = features.activation(ctx.observation, unit)
+    gradients = np.empty(len(inverse))
+    for a, back in enumerate(inverse):
+        if not ctx.step(a):
+            return None
+        gradients[a] = features.activation(ctx.observation, unit) - here
+        if ctx.collided:
+            continue  # the move was undone: the robot is where it was
+        if not ctx.step(back):
+            return None
+    return gradients
 
 
 @njit(cache=True)

@@ -7,6 +7,10 @@ primitive lasts one ``dt`` = 100 ms step with no acceleration (as in Stage):
     ahead: v = +250 mm/s -> +25 mm      back:  v = -250 mm/s -> -25 mm
     left:  w = +90 deg/s -> +9 deg      right: w = -90 deg/s -> -9 deg
 
+Each primitive has an inverse (``inverse_action``): ahead <-> back, left <-> right. A move
+that did not collide is undone exactly by its inverse (to rounding: the pose is x + d cos(theta)
+then x + d cos(theta) - d cos(theta)), since the pose it came from was free.
+
 A translation that would bring the disc closer than its radius to a wall is undone (Stage's
 stall) and costs ``collision_penalty`` (-5).
 
@@ -36,10 +40,19 @@ import sopta
 from .maps import Goal, MapGeometry, StartPose, load_map
 from .sim import AUTO_GRID_MIN_SEGMENTS, LaserSim
 
-__all__ = ["ACTION_NAMES", "LaserConfig", "LaserMazeConfig", "LaserMazeWorld", "LaserSensor"]
+__all__ = [
+    "ACTION_NAMES",
+    "INVERSE_ACTIONS",
+    "LaserConfig",
+    "LaserMazeConfig",
+    "LaserMazeWorld",
+    "LaserSensor",
+]
 
 #: the primitive actions in Table 1's order
 ACTION_NAMES = ("ahead", "back", "left", "right")
+#: the primitive that undoes each one: ahead <-> back, left <-> right
+INVERSE_ACTIONS = (1, 0, 3, 2)
 
 
 class LaserConfig(BaseModel):
@@ -261,6 +274,11 @@ class LaserMazeWorld(sopta.World):
                 f"laser_maze: action must be 0..3 ({', '.join(ACTION_NAMES)}); got {action!r}"
             )
         return self._motion[action]
+
+    def inverse_action(self, action: int) -> int:
+        """ahead <-> back, left <-> right (:data:`INVERSE_ACTIONS`)."""
+        self._motion_of(action)  # validates
+        return INVERSE_ACTIONS[action]
 
     # -- episodes ----------------------------------------------------------------------------
     def reset(

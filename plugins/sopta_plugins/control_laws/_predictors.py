@@ -1,0 +1,258 @@
+"""Gradient predictors for learned hill climbing: "learn to predict the gradients from
+experience using standard supervised learning techniques" (the paper's Future Work).
+
+A predictor answers, from the current sensation ``x`` alone, the question hill climbing asks the
+simulator: how would the activation ``a_j(x) = -||x - w_j||`` of the climbed unit ``j`` change
+under each primitive ``a``,
+
+    g_a(x) = a_j(x_a) - a_j(x),
+
+with ``x_a`` the sensation after ``a``. It learns from the exploration walk's primitive
+transitions ``(x_t, a_t, x_t+1)``: every one is a sample of what ``a_t`` does from ``x_t``.
+
+Two ridge-regression models (one linear map per primitive, closed form):
+
+* ``predicts: sensation`` (default): a forward model of the sensation change,
+  ``x_a - x ~= [x, 1] B_a``; the gradient is then computed exactly from the predicted
+  sensation, ``g_a = ||x - w_j|| - ||x + [x, 1] B_a - w_j||``, for any unit (the model does not
+  depend on the features, so a map that changes later is still served).
+* ``predicts: activation``: the change of every unit's activation directly,
+  ``a(x_a) - a(x) ~= [x, 1] M_a`` (one column per unit), read at column ``j``: the issue's
+  "linear model per action on the activation differences".
+
+Ridge: ``B = (F'F + lambda I')^-1 F'Y`` with ``F = [x, 1]`` and ``I'`` the identity without the
+bias entry; ``lambda = ridge * mean(diag(X'X))``, so ``ridge`` is free of the sensor's units.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from sopta import FeatureLearner, FloatArray, IntArray, SoptaError, Transitions
+
+__all__ = ["RidgeGradientPredictor", "ridge_fit"]
+
+PREDICTS = ("sensation", "activation")
+
+
+def ridge_fit(inputs: FloatArray, targets: FloatArray, ridge: float) -> FloatArray:
+    """Weights ``(dim + 1, k)`` of the ridge regression of ``targets`` (n, k) on
+    ``[inputs, 1]`` (n, dim); the bias is not penalised."""
+    n, dim = inputs.shape
+    gram = np.empty((dim + 1, dim + 1))
+    gram[:dim, :dim] = inputs.T @ inputs
+    sums = inputs.sum(axis=0)
+    gram[:dim, dim] = gram[dim, :dim] = sums
+    gram[dim, dim] = n
+    penalty = ridge * float(np.mean(np.diag(gram)[:dim])) if dim else 0.0
+    gram[np.arange(dim), np.arange(dim)] += penalty
+    rhs = np.empty((dim + 1, targets.shape[1]))
+    rhs[:dim] = inputs.T @ targets
+    rhs[dim] = targets.sum(axis=0)
+    try:
+        return np.linalg.solve(gram, rhs)
+    except np.linalg.LinAlgError:
+        # singular only without a penalty (ridge 0 and too few distinct samples)
+        return np.linalg.lstsq(gram, rhs, rcond=None)[0]
+
+
+def _distances(rows: FloatArray, prototype: FloatArray) -> FloatArray:
+    diff = rows - prototype
+    return np.sqrt(np.einsum("...j,...j->...", diff, diff))
+
+
+class RidgeGradientPredictor:
+    """One ridge regression per primitive, on the sensation (see the module docstring).
+
+    ``gains(x, unit, prototypes)`` is the hot path (once per climbing move): one
+    matrix-vector product (BLAS) for all primitives and, for the sensation model, one distance
+    per primitive, into preallocated buffers.
+    """
+
+    def __init__(self, predicts: str = "sensation", ridge: float = 1e-4) -> None:
+        if predicts not in PREDICTS:
+            raise ValueError(f"unknown predicts {predicts!r}; choose from {PREDICTS}")
+        if not ridge >= 0.0:
+            raise ValueError(f"ridge must be >= 0, got {ridge}")
+        self.predicts = predicts
+        self.ridge = float(ridge)
+        self.weights: FloatArray | None = None  # (n_actions, dim + 1, k)
+        self.n_actions = 0
+        self.dim = 0
+        self.n_units = 0
+
+    @property
+    def fitted(self) -> bool:
+        return self.weights is not None
+
+    # -- learning ------------------------------------------------------------------------------
+    def _targets(self, before: FloatArray, after: FloatArray, prototypes: FloatArray) -> FloatArray:
+        if self.predicts == "sensation":
+            return after - before
+        return _distances(before[:, None, :], prototypes) - _distances(
+            after[:, None, :], prototypes
+        )
+
+    def fit(
+        self,
+        transitions: Transitions,
+        features: FeatureLearner,
+        n_actions: int,
+        holdout: float,
+    ) -> dict[str, Any]:
+        """Fit on the first ``1 - holdout`` of the transitions (walk order) and report the error
+        on the rest, which the model never saw; the deployed model is the one reported on."""
+        n = len(transitions)
+        if n == 0:
+            raise SoptaError("learned_hill_climbing: no transitions to learn from")
+        x, actions, x_next = (
+            transitions.observations,
+            transitions.actions,
+            transitions.next_observations,
+        )
+        if x.shape[1] != features.dim:
+            raise SoptaError(
+                f"learned_hill_climbing: transitions have {x.shape[1]}-d sensations but the "
+                f"features take {features.dim}-d inputs"
+            )
+        prototypes = features.prototypes
+        n_train = n - round(holdout * n)
+        if n_train < 1:
+            raise SoptaError(f"learned_hill_climbing: holdout {holdout} leaves no training data")
+        k = x.shape[1] if self.predicts == "sensation" else len(prototypes)
+        weights = np.zeros((n_actions, x.shape[1] + 1, k))
+        train = np.arange(n_train)
+        counts = np.bincount(actions[train], minlength=n_actions)
+        missing = [a for a in range(n_actions) if counts[a] == 0]
+        if missing:
+            raise SoptaError(
+                f"learned_hill_climbing: the walk never took primitive(s) {missing} in its "
+                f"first {n_train} transitions; nothing to learn them from"
+            )
+        for a in range(n_actions):
+            rows = train[actions[train] == a]
+            targets = self._targets(x[rows], x_next[rows], prototypes)
+            weights[a] = ridge_fit(x[rows], targets, self.ridge)
+        self.weights = weights
+        self.n_actions = n_actions
+        self.dim = x.shape[1]
+        self.n_units = len(prototypes)
+        self._prepare()
+        return {
+            "predicts": self.predicts,
+            "ridge": self.ridge,
+            "transitions": n,
+            "train": int(n_train),
+            "heldout": int(n - n_train),
+            "heldout_is": "the last transitions of the walk, never seen by the fit",
+            **self._heldout_report(transitions, features, np.arange(n_train, n)),
+        }
+
+    def _heldout_report(
+        self, transitions: Transitions, features: FeatureLearner, rows: IntArray
+    ) -> dict[str, Any]:
+        """Error of the predicted change of the winner's activation on held-out transitions."""
+        if len(rows) == 0:
+            return {"winner_gain_rmse": None}
+        assert self.weights is not None
+        x = transitions.observations[rows]
+        x_next = transitions.next_observations[rows]
+        actions = transitions.actions[rows]
+        prototypes = features.prototypes
+        winners = features.winners(x)
+        w = prototypes[winners]
+        realized = _distances(x, w) - _distances(x_next, w)
+        predicted = np.empty(len(rows))
+        change_error = np.empty_like(x) if self.predicts == "sensation" else None
+        for a in range(self.n_actions):
+            mine = np.flatnonzero(actions == a)
+            if len(mine) == 0:
+                continue
+            out = x[mine] @ self.weights[a, :-1] + self.weights[a, -1]
+            if change_error is not None:
+                change_error[mine] = out - (x_next[mine] - x[mine])
+                predicted[mine] = _distances(x[mine], w[mine]) - _distances(x[mine] + out, w[mine])
+            else:
+                predicted[mine] = out[np.arange(len(mine)), winners[mine]]
+        error = predicted - realized
+        report: dict[str, Any] = {
+            # the quantity hill climbing acts on: the climbed unit's activation change
+            "winner_gain_rmse": float(np.sqrt(np.mean(error**2))),
+            "winner_gain_mae": float(np.mean(np.abs(error))),
+            "winner_gain_std": float(np.std(realized)),
+            "winner_gain_r2": float(1.0 - np.mean(error**2) / max(float(np.var(realized)), 1e-300)),
+            "winner_gain_sign_agreement": float(np.mean(np.sign(predicted) == np.sign(realized))),
+        }
+        if change_error is not None:
+            report["sensation_change_rmse"] = float(np.sqrt(np.mean(change_error**2)))
+            report["sensation_change_rms"] = float(np.sqrt(np.mean((x_next - x) ** 2)))
+        return report
+
+    # -- predicting ---------------------------------------------------------------------------
+    def _prepare(self) -> None:
+        """Stack the per-primitive maps into one matrix for one BLAS call per prediction."""
+        assert self.weights is not None
+        n_actions, rows, k = self.weights.shape
+        # (dim, n_actions * k) and the biases (n_actions * k,)
+        self._matrix = np.ascontiguousarray(self.weights[:, :-1, :].transpose(1, 0, 2)).reshape(
+            rows - 1, n_actions * k
+        )
+        self._bias = self.weights[:, -1, :].reshape(n_actions * k).copy()
+        self._out = np.empty(n_actions * k)
+
+    def gains(self, x: FloatArray, unit: int, prototypes: FloatArray) -> FloatArray:
+        """Predicted ``g_a`` of unit ``unit`` for every primitive, from sensation ``x``."""
+        if self.weights is None:
+            raise SoptaError(
+                "learned_hill_climbing: the predictor is not fitted (it learns from the "
+                "exploration walk: run it through `sopta run`, or call fit)"
+            )
+        out = self._out
+        np.dot(x, self._matrix, out=out)
+        out += self._bias
+        if self.predicts == "activation":
+            if unit >= self.n_units:
+                raise SoptaError(
+                    f"learned_hill_climbing: unit {unit} did not exist when the activation "
+                    f"model was fitted ({self.n_units} units); use predicts: sensation with "
+                    "features that change during the task"
+                )
+            return out.reshape(self.n_actions, self.n_units)[:, unit].copy()
+        predicted = out.reshape(self.n_actions, self.dim)
+        predicted += x  # x_a = x + predicted change
+        w = prototypes[unit]
+        diff = x - w
+        here = np.sqrt(diff @ diff)
+        return here - _distances(predicted, w)
+
+    # -- persistence --------------------------------------------------------------------------
+    def arrays(self) -> dict[str, np.ndarray]:
+        if self.weights is None:
+            raise SoptaError("learned_hill_climbing: nothing to save, the predictor is not fitted")
+        return {"weights": self.weights}
+
+    def meta(self) -> dict[str, Any]:
+        return {"predicts": self.predicts, "ridge": self.ridge, "n_units": self.n_units}
+
+    def restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any], where: str) -> None:
+        weights = arrays.get("weights")
+        if weights is None or weights.ndim != 3:
+            raise SoptaError(f"{where}: no (n_actions, dim + 1, k) weights")
+        if meta.get("predicts") != self.predicts:
+            raise SoptaError(
+                f"{where}: holds a model that predicts {meta.get('predicts')!r}, this law's "
+                f"config says {self.predicts!r}"
+            )
+        if not np.all(np.isfinite(weights)):
+            raise SoptaError(f"{where}: the weights are not finite")
+        n_actions, rows, k = weights.shape
+        n_units = int(meta.get("n_units", 0))
+        if self.predicts == "sensation" and k != rows - 1:
+            raise SoptaError(f"{where}: a sensation model maps dim -> dim, got {rows - 1} -> {k}")
+        if self.predicts == "activation" and k != n_units:
+            raise SoptaError(f"{where}: {k} outputs for {n_units} units")
+        self.weights = np.array(weights, dtype=np.float64)
+        self.n_actions, self.dim, self.n_units = n_actions, rows - 1, n_units
+        self._prepare()
