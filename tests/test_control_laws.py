@@ -270,6 +270,7 @@ def test_options_stop_inside_hc_when_the_goal_is_reached() -> None:
         (HillClimbingConfig, {"tolerance": -1.0}),
         (HillClimbingConfig, {"stop_rule": "positive"}),
         (HillClimbingConfig, {"target": "any"}),
+        (HillClimbingConfig, {"mode": "oracle"}),
     ],
 )
 def test_bad_config_is_refused(model: type, bad: dict[str, object]) -> None:
@@ -277,9 +278,10 @@ def test_bad_config_is_refused(model: type, bad: dict[str, object]) -> None:
         model(**bad)
 
 
-def test_both_laws_are_registered_with_paper_defaults() -> None:
+def test_the_laws_are_registered_with_paper_defaults() -> None:
     laws = sopta.get_registry().components("control_law")
-    assert {"trajectory_following", "hill_climbing"} <= set(laws)
+    assert {"trajectory_following", "hill_climbing", "learned_hill_climbing"} <= set(laws)
+    assert HillClimbingConfig().mode == "lookahead"
     assert TrajectoryFollowingConfig().stop_on_collision is True
     assert HillClimbingConfig().stop_rule == "nonpositive"
 
@@ -287,9 +289,19 @@ def test_both_laws_are_registered_with_paper_defaults() -> None:
 def test_the_benchmark_runs_and_returns_sane_records() -> None:
     [bench] = control_laws_plugin.sopta_benchmarks()  # the plugin's own hook
     assert bench.name == "hill_climbing"
-    [record] = bench.run(True)
+    record, *tmaze = bench.run(True)
     assert record.unit == "evaluations/s" and record.value > 0
     assert record.baseline == "numpy reference" and record.baseline_value
+    # learned prediction beside lookahead, per decision and per whole climb (issue 11)
+    assert [(r.unit, r.baseline) for r in tmaze] == [
+        ("decisions/s", "lookahead (4 peeks + numba gradients)"),
+        ("climbs/s", "hill_climbing (lookahead)"),
+        ("climbs/s", "hill_climbing (lookahead)"),
+    ]
+    assert "learned" in tmaze[0].name and "learned" in tmaze[1].name
+    assert "sampled" in tmaze[2].name
+    for r in tmaze:
+        assert r.value > 0 and r.baseline_value and r.ratio == r.value / r.baseline_value
 
 
 # -- the real T-maze -----------------------------------------------------------------------

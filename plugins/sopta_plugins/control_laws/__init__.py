@@ -115,11 +115,15 @@ class LearnedHillClimbingConfig(ComponentConfig):
         description="climb the unit winning at each step, or the unit that won when the "
         "climb started",
     )
-    on_drop: Literal["retry", "undo", "stop"] = Field(
-        "retry",
-        description="when a move lowers the activation it was predicted to raise: step back "
-        "with the inverse primitive and try the next-best predicted primitive (retry), step "
-        "back and stop (undo), or stop there (stop)",
+    on_drop: Literal["stop", "undo", "retry"] = Field(
+        "stop",
+        description="when a move lowers the activation it was predicted to raise: stop there "
+        "(stop; chosen on tuning seeds, docs/learning.md), step back with the inverse "
+        "primitive and stop (undo), or step back and try the next-best predicted primitive "
+        "(retry)",
+    )
+    accelerate: bool = Field(
+        True, description="numba prediction kernel (true) or the numpy reference (false)"
     )
 
 
@@ -154,6 +158,7 @@ def build_learned_hill_climbing(
         tolerance=config.tolerance,
         target=config.target,
         on_drop=config.on_drop,
+        accelerate=config.accelerate,
     )
 
 

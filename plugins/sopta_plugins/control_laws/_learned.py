@@ -46,11 +46,11 @@ class LearnedHillClimbing(LearnedControlLaw):
 
     * a move that collided changed nothing; it is left out until the robot next moves;
     * a move whose realised change is ``<= 0`` was a wrong prediction: with
-      ``on_drop="retry"`` (default) the robot takes the inverse primitive back to the better
-      place and leaves that primitive out until it next rises (so it tries the next-best
-      predicted one); ``"undo"`` steps back and stops; ``"stop"`` stops where it is. Without
-      this check a wrong prediction can make the climb oscillate between two poses until
-      ``max_steps``.
+      ``on_drop="stop"`` (default, chosen on tuning seeds) the climb stops where it is;
+      ``"undo"`` takes the inverse primitive back to the better place and stops; ``"retry"``
+      steps back and leaves that primitive out until the activation next rises, so it tries
+      the next-best predicted one. Without this check a wrong prediction can make the climb
+      oscillate between two poses until ``max_steps``. ``stop`` needs no inverse actions.
 
     ``target``, ``tolerance`` and ``max_steps`` are those of ``hill_climbing``. The predictor
     is fitted by :meth:`fit` on the exploration walk's transitions (the core calls it once per
@@ -67,7 +67,8 @@ class LearnedHillClimbing(LearnedControlLaw):
         max_steps: int = 200,
         tolerance: float = 0.0,
         target: str = "current_winner",
-        on_drop: str = "retry",
+        on_drop: str = "stop",
+        accelerate: bool = True,
     ) -> None:
         if target not in ("current_winner", "start_winner"):
             raise ValueError(f"unknown target {target!r}")
@@ -75,7 +76,7 @@ class LearnedHillClimbing(LearnedControlLaw):
             raise ValueError(f"unknown on_drop {on_drop!r}")
         if not 0.0 <= holdout < 1.0:
             raise ValueError(f"holdout must be in [0, 1), got {holdout}")
-        self.predictor = RidgeGradientPredictor(predicts, ridge)
+        self.predictor = RidgeGradientPredictor(predicts, ridge, accelerate)
         self.holdout = float(holdout)
         self.max_transitions = max_transitions
         self.max_steps = int(max_steps)

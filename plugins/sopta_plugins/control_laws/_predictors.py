@@ -29,10 +29,12 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from numba import njit
+from numpy.typing import NDArray
 
 from sopta import FeatureLearner, FloatArray, IntArray, SoptaError, Transitions
 
-__all__ = ["RidgeGradientPredictor", "ridge_fit"]
+__all__ = ["RidgeGradientPredictor", "ridge_fit", "sensation_gains"]
 
 PREDICTS = ("sensation", "activation")
 
@@ -63,21 +65,75 @@ def _distances(rows: FloatArray, prototype: FloatArray) -> FloatArray:
     return np.sqrt(np.einsum("...j,...j->...", diff, diff))
 
 
+def sensation_gains(
+    x: FloatArray, matrix: FloatArray, bias: FloatArray, prototype: FloatArray
+) -> FloatArray:
+    """Numpy reference of the sensation model's gains: ``x_a = x + x M_a + b_a`` for every
+    primitive (``matrix`` = [M_0 .. M_n-1] side by side, ``bias`` likewise), then
+    ``g_a = ||x - w|| - ||x_a - w||``."""
+    dim = len(x)
+    predicted = (x @ matrix + bias).reshape(-1, dim) + x
+    return float(np.sqrt((x - prototype) @ (x - prototype))) - _distances(predicted, prototype)
+
+
+@njit(cache=True, fastmath=True)
+def _sensation_gains_kernel(
+    x: FloatArray,
+    matrix: NDArray[np.float32],
+    bias: FloatArray,
+    prototype: FloatArray,
+    scratch: NDArray[np.float32],
+    out: FloatArray,
+) -> None:
+    """:func:`sensation_gains` in one pass into ``out``, with ``scratch`` (n_actions * dim).
+
+    The predicted change ``x M_a`` is summed in float32 over a float32 copy of the matrix:
+    half the memory traffic of float64 and twice the SIMD width, and no BLAS thread pool (one
+    in every worker process would oversubscribe the cores). Its rounding (~1e-6 relative) is
+    far below the model's own error (docs/learning.md); distances are in float64.
+    """
+    dim = x.shape[0]
+    total = matrix.shape[1]
+    for k in range(total):
+        scratch[k] = 0.0
+    for i in range(dim):
+        xi = np.float32(x[i])
+        row = matrix[i]
+        for k in range(total):
+            scratch[k] += xi * row[k]
+    here = 0.0
+    for j in range(dim):
+        d = x[j] - prototype[j]
+        here += d * d
+    here = np.sqrt(here)
+    for a in range(total // dim):
+        s = 0.0
+        base = a * dim
+        for j in range(dim):
+            d = x[j] + (scratch[base + j] + bias[base + j]) - prototype[j]
+            s += d * d
+        out[a] = here - np.sqrt(s)
+
+
 class RidgeGradientPredictor:
     """One ridge regression per primitive, on the sensation (see the module docstring).
 
-    ``gains(x, unit, prototypes)`` is the hot path (once per climbing move): one
-    matrix-vector product (BLAS) for all primitives and, for the sensation model, one distance
-    per primitive, into preallocated buffers.
+    ``gains(x, unit, prototypes)`` is the hot path (once per climbing move): for the sensation
+    model a numba kernel (``accelerate``, default) or the numpy reference
+    :func:`sensation_gains` (they agree to rounding); for the activation model only the climbed
+    unit's column is computed (``n_actions`` dot products).
     """
 
-    def __init__(self, predicts: str = "sensation", ridge: float = 1e-4) -> None:
+    def __init__(
+        self, predicts: str = "sensation", ridge: float = 1e-4, accelerate: bool = True
+    ) -> None:
         if predicts not in PREDICTS:
             raise ValueError(f"unknown predicts {predicts!r}; choose from {PREDICTS}")
         if not ridge >= 0.0:
             raise ValueError(f"ridge must be >= 0, got {ridge}")
         self.predicts = predicts
         self.ridge = float(ridge)
+        self.accelerate = bool(accelerate)
         self.weights: FloatArray | None = None  # (n_actions, dim + 1, k)
         self.n_actions = 0
         self.dim = 0
@@ -192,26 +248,28 @@ class RidgeGradientPredictor:
 
     # -- predicting ---------------------------------------------------------------------------
     def _prepare(self) -> None:
-        """Stack the per-primitive maps into one matrix for one BLAS call per prediction."""
+        """Lay the per-primitive maps out for the hot path."""
         assert self.weights is not None
         n_actions, rows, k = self.weights.shape
-        # (dim, n_actions * k) and the biases (n_actions * k,)
+        # sensation model: (dim, n_actions * dim), the maps side by side, and the biases
         self._matrix = np.ascontiguousarray(self.weights[:, :-1, :].transpose(1, 0, 2)).reshape(
             rows - 1, n_actions * k
         )
         self._bias = self.weights[:, -1, :].reshape(n_actions * k).copy()
-        self._out = np.empty(n_actions * k)
+        # activation model: one (n_actions, dim + 1) block per unit, contiguous
+        self._by_unit = np.ascontiguousarray(self.weights.transpose(2, 0, 1))
+        self._matrix32 = self._matrix.astype(np.float32)
+        self._scratch = np.empty(n_actions * k, dtype=np.float32)
+        self._x1 = np.ones(rows)
 
     def gains(self, x: FloatArray, unit: int, prototypes: FloatArray) -> FloatArray:
-        """Predicted ``g_a`` of unit ``unit`` for every primitive, from sensation ``x``."""
+        """Predicted ``g_a`` of unit ``unit`` for every primitive, from sensation ``x``
+        (a fresh array)."""
         if self.weights is None:
             raise SoptaError(
                 "learned_hill_climbing: the predictor is not fitted (it learns from the "
                 "exploration walk: run it through `sopta run`, or call fit)"
             )
-        out = self._out
-        np.dot(x, self._matrix, out=out)
-        out += self._bias
         if self.predicts == "activation":
             if unit >= self.n_units:
                 raise SoptaError(
@@ -219,13 +277,14 @@ class RidgeGradientPredictor:
                     f"model was fitted ({self.n_units} units); use predicts: sensation with "
                     "features that change during the task"
                 )
-            return out.reshape(self.n_actions, self.n_units)[:, unit].copy()
-        predicted = out.reshape(self.n_actions, self.dim)
-        predicted += x  # x_a = x + predicted change
-        w = prototypes[unit]
-        diff = x - w
-        here = np.sqrt(diff @ diff)
-        return here - _distances(predicted, w)
+            x1 = self._x1
+            x1[:-1] = x
+            return np.asarray(self._by_unit[unit] @ x1)
+        if not self.accelerate:
+            return sensation_gains(x, self._matrix, self._bias, prototypes[unit])
+        out = np.empty(self.n_actions)
+        _sensation_gains_kernel(x, self._matrix32, self._bias, prototypes[unit], self._scratch, out)
+        return out
 
     # -- persistence --------------------------------------------------------------------------
     def arrays(self) -> dict[str, np.ndarray]:
