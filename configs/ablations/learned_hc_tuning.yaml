@@ -1,7 +1,9 @@
-# Tuning of learned_hill_climbing (issue 11) on TUNING SEEDS: seed 100 (runs 0-5), never
-# the reported seed 0. Chose the defaults of learned_hill_climbing; see docs/learning.md,
-# "Hill-climbing modes". `sopta run configs/ablations/learned_hc_tuning.yaml --conditions ...`
-# The agent is paper.yaml's (to be switched with configs/ablations/noise.yaml).
+# Tuning of learned_hill_climbing (issue 11) on TUNING SEEDS 100 and 101 (runs 0-5 of each),
+# never the reported seed 0. It chose the defaults of learned_hill_climbing (on_drop: stop,
+# model.predicts: sensation); docs/learning.md, "Hill-climbing modes", has the table:
+#   sopta run configs/ablations/learned_hc_tuning.yaml --conditions options,retry,undo,stop
+#   sopta run configs/ablations/learned_hc_tuning.yaml seed=101 --conditions options,retry,stop,activation
+# The agent is paper.yaml's (to be switched together with configs/ablations/noise.yaml).
 extends: ../paper.yaml
 name: learned-hc-tuning
 seed: 100
@@ -16,16 +18,6 @@ conditions:
   stop:
     agent.actions.laws: [*tf, {type: learned_hill_climbing, on_drop: stop}]
   activation:
-    agent.actions.laws: [*tf, {type: learned_hill_climbing, model: {predicts: activation}}]
-  ridge_1e-2:
-    agent.actions.laws: [*tf, {type: learned_hill_climbing, model: {ridge: 0.01}}]
-  sampled:
-    agent.actions.laws: [*tf, {type: hill_climbing, mode: sampled}]
-  retry_n05:
-    agent.world.laser.noise_std: 0.05
-    agent.actions.laws: [*tf, {type: learned_hill_climbing, on_drop: retry}]
-  undo_n05:
-    agent.world.laser.noise_std: 0.05
-    agent.actions.laws: [*tf, {type: learned_hill_climbing, on_drop: undo}]
-  lookahead_n05:
-    agent.world.laser.noise_std: 0.05
+    agent.actions.laws:
+      - *tf
+      - {type: learned_hill_climbing, on_drop: retry, model: {predicts: activation}}
