@@ -352,7 +352,7 @@ def test_an_unfitted_law_says_so() -> None:
         LearnedHillClimbing().run(ctx, AHEAD)
 
 
-@pytest.mark.parametrize("predicts", ["sensation", "activation"])
+@pytest.mark.parametrize("predicts", ["sensation", "activation", "value"])
 def test_save_and_load_round_trip(tmp_path: Path, predicts: str) -> None:
     world = FakeWorld(length=10)
     features = two_units(world)
@@ -515,3 +515,26 @@ def test_the_noise_ablation_validates_and_runs_at_a_tiny_budget(tmp_path: Path) 
     # the fitted laws lie beside the features, one per noise level (three feature sets)
     assert len(list((tmp_path / "out" / "features").glob("*/run-0.law-*.npz"))) == 3
     assert len(list((tmp_path / "out" / "features").glob("*/run-0.law-*.json"))) == 3
+
+
+def test_the_value_model_is_fitted_q_iteration_with_a_known_answer() -> None:
+    # the 1-d problem of the activation test: every unit's reward for primitive a is r_a =
+    # -shift_a from everywhere, so Q^0 = r and Q^k = r + gamma max(0, max_b Q^(k-1)_b)
+    rng = np.random.default_rng(0)
+    shifts = np.array([0.5, -0.5, 0.1, -0.2])
+    x = rng.uniform(10.0, 20.0, (800, 1))
+    actions = rng.integers(0, 4, size=800)
+    transitions = Transitions(x, actions, x + shifts[actions, None], np.zeros(800, bool), 4)
+    features = FakeFeatureLearner(np.array([[0.0], [1.0], [2.0]]))
+    gamma, iterations = 0.5, 3
+    predictor = RidgeGradientPredictor("value", ridge=0.0, gamma=gamma, iterations=iterations)
+    report = predictor.fit(transitions, features, 4, holdout=0.2)
+    value = 0.5 * sum(gamma**i for i in range(iterations))  # max(0, max_b Q^(K-1)_b)
+    for unit in range(3):
+        np.testing.assert_allclose(
+            predictor.gains(np.array([15.0]), unit, features.prototypes),
+            -shifts + gamma * value,
+            atol=1e-9,
+        )
+    # held out: Q^K - (r + gamma V^K) = gamma (V^(K-1) - V^K) = -0.5 gamma^(K+1) everywhere
+    assert report["bellman_rmse"] == pytest.approx(0.5 * gamma ** (iterations + 1), abs=1e-9)

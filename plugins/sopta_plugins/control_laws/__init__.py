@@ -76,15 +76,22 @@ class RidgeModelConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     type: Literal["ridge"] = Field("ridge", description="model family")
-    predicts: Literal["sensation", "activation"] = Field(
+    predicts: Literal["sensation", "activation", "value"] = Field(
         "sensation",
         description="sensation: a forward model of the sensation change, gradients computed "
-        "from the predicted sensation; activation: the change of every unit's activation",
+        "from the predicted sensation; activation: the change of every unit's activation; "
+        "value: hill climbing as RL, Q values of rising activation by fitted Q iteration",
     )
     ridge: float = Field(
         1e-4,
         ge=0.0,
         description="L2 penalty, relative to the mean diagonal of X'X (free of sensor units)",
+    )
+    gamma: float = Field(
+        0.9, ge=0.0, lt=1.0, description="predicts: value -- discount of the rises"
+    )
+    iterations: int = Field(
+        10, ge=0, description="predicts: value -- fitted Q iterations after the gamma-0 fit"
     )
 
 
@@ -159,6 +166,8 @@ def build_learned_hill_climbing(
         target=config.target,
         on_drop=config.on_drop,
         accelerate=config.accelerate,
+        gamma=config.model.gamma,
+        iterations=config.model.iterations,
     )
 
 

@@ -69,6 +69,8 @@ class LearnedHillClimbing(LearnedControlLaw):
         target: str = "current_winner",
         on_drop: str = "stop",
         accelerate: bool = True,
+        gamma: float = 0.9,
+        iterations: int = 10,
     ) -> None:
         if target not in ("current_winner", "start_winner"):
             raise ValueError(f"unknown target {target!r}")
@@ -76,7 +78,7 @@ class LearnedHillClimbing(LearnedControlLaw):
             raise ValueError(f"unknown on_drop {on_drop!r}")
         if not 0.0 <= holdout < 1.0:
             raise ValueError(f"holdout must be in [0, 1), got {holdout}")
-        self.predictor = RidgeGradientPredictor(predicts, ridge, accelerate)
+        self.predictor = RidgeGradientPredictor(predicts, ridge, accelerate, gamma, iterations)
         self.holdout = float(holdout)
         self.max_transitions = max_transitions
         self.max_steps = int(max_steps)

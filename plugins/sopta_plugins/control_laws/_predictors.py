@@ -19,6 +19,13 @@ Two ridge-regression models (one linear map per primitive, closed form):
 * ``predicts: activation``: the change of every unit's activation directly,
   ``a(x_a) - a(x) ~= [x, 1] M_a`` (one column per unit), read at column ``j``: the issue's
   "linear model per action on the activation differences".
+* ``predicts: value``: hill climbing as reinforcement learning (the paper's alternative). For
+  each unit ``j`` an optimal-stopping problem: reward ``r_j = a_j(x') - a_j(x)`` (the rise of
+  its activation), actions the primitives or stopping (worth 0), discount ``gamma``. Linear
+  ``Q_j(x, a) = [x, 1] M_a[:, j]`` by fitted Q iteration (Ernst et al., 2005) on the walk,
+  ``Q <- ridge fit of r + gamma max(0, max_a' Q(x', a'))``, started from ``gamma = 0`` (the
+  activation model) and iterated ``iterations`` times; the climb takes ``argmax_a Q_j`` while
+  it is positive.
 
 Ridge: ``B = (F'F + lambda I')^-1 F'Y`` with ``F = [x, 1]`` and ``I'`` the identity without the
 bias entry; ``lambda = ridge * mean(diag(X'X))``, so ``ridge`` is free of the sensor's units.
@@ -36,12 +43,11 @@ from sopta import FeatureLearner, FloatArray, IntArray, SoptaError, Transitions
 
 __all__ = ["RidgeGradientPredictor", "ridge_fit", "sensation_gains"]
 
-PREDICTS = ("sensation", "activation")
+PREDICTS = ("sensation", "activation", "value")
 
 
-def ridge_fit(inputs: FloatArray, targets: FloatArray, ridge: float) -> FloatArray:
-    """Weights ``(dim + 1, k)`` of the ridge regression of ``targets`` (n, k) on
-    ``[inputs, 1]`` (n, dim); the bias is not penalised."""
+def _gram(inputs: FloatArray, ridge: float) -> FloatArray:
+    """``F'F + lambda I'`` for ``F = [inputs, 1]`` (the bias is not penalised)."""
     n, dim = inputs.shape
     gram = np.empty((dim + 1, dim + 1))
     gram[:dim, :dim] = inputs.T @ inputs
@@ -50,14 +56,35 @@ def ridge_fit(inputs: FloatArray, targets: FloatArray, ridge: float) -> FloatArr
     gram[dim, dim] = n
     penalty = ridge * float(np.mean(np.diag(gram)[:dim])) if dim else 0.0
     gram[np.arange(dim), np.arange(dim)] += penalty
+    return gram
+
+
+def _solve(gram: FloatArray, inputs: FloatArray, targets: FloatArray) -> FloatArray:
+    dim = inputs.shape[1]
     rhs = np.empty((dim + 1, targets.shape[1]))
     rhs[:dim] = inputs.T @ targets
     rhs[dim] = targets.sum(axis=0)
     try:
-        return np.linalg.solve(gram, rhs)
+        solution = np.linalg.solve(gram, rhs)
     except np.linalg.LinAlgError:
         # singular only without a penalty (ridge 0 and too few distinct samples)
-        return np.linalg.lstsq(gram, rhs, rcond=None)[0]
+        solution = np.linalg.lstsq(gram, rhs, rcond=None)[0]
+    return np.asarray(solution, dtype=np.float64)
+
+
+def ridge_fit(inputs: FloatArray, targets: FloatArray, ridge: float) -> FloatArray:
+    """Weights ``(dim + 1, k)`` of the ridge regression of ``targets`` (n, k) on
+    ``[inputs, 1]`` (n, dim); the bias is not penalised."""
+    return _solve(_gram(inputs, ridge), inputs, targets)
+
+
+def _stop_or_go(weights: FloatArray, x: FloatArray) -> FloatArray:
+    """``max(0, max_a Q(x, a))`` for every row of ``x`` and every unit: the value of the best
+    of stopping and each primitive."""
+    best = np.zeros((len(x), weights.shape[2]))
+    for w in weights:
+        np.maximum(best, x @ w[:-1] + w[-1], out=best)
+    return best
 
 
 def _distances(rows: FloatArray, prototype: FloatArray) -> FloatArray:
@@ -125,7 +152,12 @@ class RidgeGradientPredictor:
     """
 
     def __init__(
-        self, predicts: str = "sensation", ridge: float = 1e-4, accelerate: bool = True
+        self,
+        predicts: str = "sensation",
+        ridge: float = 1e-4,
+        accelerate: bool = True,
+        gamma: float = 0.9,
+        iterations: int = 10,
     ) -> None:
         if predicts not in PREDICTS:
             raise ValueError(f"unknown predicts {predicts!r}; choose from {PREDICTS}")
@@ -134,6 +166,10 @@ class RidgeGradientPredictor:
         self.predicts = predicts
         self.ridge = float(ridge)
         self.accelerate = bool(accelerate)
+        if not 0.0 <= gamma < 1.0 or iterations < 0:
+            raise ValueError(f"need 0 <= gamma < 1 and iterations >= 0, got {gamma}, {iterations}")
+        self.gamma = float(gamma)
+        self.iterations = int(iterations)
         self.weights: FloatArray | None = None  # (n_actions, dim + 1, k)
         self.n_actions = 0
         self.dim = 0
@@ -187,10 +223,23 @@ class RidgeGradientPredictor:
                 f"learned_hill_climbing: the walk never took primitive(s) {missing} in its "
                 f"first {n_train} transitions; nothing to learn them from"
             )
-        for a in range(n_actions):
-            rows = train[actions[train] == a]
-            targets = self._targets(x[rows], x_next[rows], prototypes)
-            weights[a] = ridge_fit(x[rows], targets, self.ridge)
+        by_action = [train[actions[train] == a] for a in range(n_actions)]
+        grams = [_gram(x[rows], self.ridge) for rows in by_action]
+        rewards = [self._targets(x[rows], x_next[rows], prototypes) for rows in by_action]
+        for a, rows in enumerate(by_action):
+            weights[a] = _solve(grams[a], x[rows], rewards[a])
+        if self.predicts == "value":
+            for _ in range(self.iterations):
+                weights = np.stack(
+                    [
+                        _solve(
+                            grams[a],
+                            x[rows],
+                            rewards[a] + self.gamma * _stop_or_go(weights, x_next[rows]),
+                        )
+                        for a, rows in enumerate(by_action)
+                    ]
+                )
         self.weights = weights
         self.n_actions = n_actions
         self.dim = x.shape[1]
@@ -199,6 +248,11 @@ class RidgeGradientPredictor:
         return {
             "predicts": self.predicts,
             "ridge": self.ridge,
+            **(
+                {"gamma": self.gamma, "iterations": self.iterations}
+                if self.predicts == "value"
+                else {}
+            ),
             "transitions": n,
             "train": int(n_train),
             "heldout": int(n - n_train),
@@ -233,6 +287,17 @@ class RidgeGradientPredictor:
             else:
                 predicted[mine] = out[np.arange(len(mine)), winners[mine]]
         error = predicted - realized
+        if self.predicts == "value":
+            # a Q value is a discounted sum of rises, not one rise: compare it with its target
+            bootstrap = _stop_or_go(self.weights, x_next)[np.arange(len(rows)), winners]
+            bellman = predicted - (realized + self.gamma * bootstrap)
+            return {
+                "bellman_rmse": float(np.sqrt(np.mean(bellman**2))),
+                "winner_gain_std": float(np.std(realized)),
+                "winner_gain_sign_agreement": float(
+                    np.mean(np.sign(predicted) == np.sign(realized))
+                ),
+            }
         report: dict[str, Any] = {
             # the quantity hill climbing acts on: the climbed unit's activation change
             "winner_gain_rmse": float(np.sqrt(np.mean(error**2))),
@@ -270,7 +335,7 @@ class RidgeGradientPredictor:
                 "learned_hill_climbing: the predictor is not fitted (it learns from the "
                 "exploration walk: run it through `sopta run`, or call fit)"
             )
-        if self.predicts == "activation":
+        if self.predicts != "sensation":
             if unit >= self.n_units:
                 raise SoptaError(
                     f"learned_hill_climbing: unit {unit} did not exist when the activation "
@@ -293,7 +358,13 @@ class RidgeGradientPredictor:
         return {"weights": self.weights}
 
     def meta(self) -> dict[str, Any]:
-        return {"predicts": self.predicts, "ridge": self.ridge, "n_units": self.n_units}
+        return {
+            "predicts": self.predicts,
+            "ridge": self.ridge,
+            "gamma": self.gamma,
+            "iterations": self.iterations,
+            "n_units": self.n_units,
+        }
 
     def restore(self, arrays: dict[str, np.ndarray], meta: dict[str, Any], where: str) -> None:
         weights = arrays.get("weights")
@@ -310,7 +381,7 @@ class RidgeGradientPredictor:
         n_units = int(meta.get("n_units", 0))
         if self.predicts == "sensation" and k != rows - 1:
             raise SoptaError(f"{where}: a sensation model maps dim -> dim, got {rows - 1} -> {k}")
-        if self.predicts == "activation" and k != n_units:
+        if self.predicts != "sensation" and k != n_units:
             raise SoptaError(f"{where}: {k} outputs for {n_units} units")
         self.weights = np.array(weights, dtype=np.float64)
         self.n_actions, self.dim, self.n_units = n_actions, rows - 1, n_units
