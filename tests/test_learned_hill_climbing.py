@@ -222,15 +222,23 @@ def test_the_float32_kernel_agrees_with_the_numpy_reference() -> None:
         )
 
 
+SHIFTS = np.array([0.5, -0.5, 0.1, -0.2])
+
+
+def shifted_line() -> tuple[FloatArray, Transitions, FakeFeatureLearner]:
+    """1-d sensations in [10, 20], all above the prototypes 0, 1, 2, and primitive ``a`` shifts
+    the sensation by ``SHIFTS[a]``: every unit's activation changes by exactly ``-SHIFTS[a]``."""
+    rng = np.random.default_rng(0)
+    x = rng.uniform(10.0, 20.0, (800, 1))
+    actions = rng.integers(0, 4, size=800)
+    transitions = Transitions(x, actions, x + SHIFTS[actions, None], np.zeros(800, bool), 4)
+    return SHIFTS, transitions, FakeFeatureLearner(np.array([[0.0], [1.0], [2.0]]))
+
+
 def test_the_activation_model_recovers_a_known_answer() -> None:
     # 1-d sensations above every prototype: a_j(x) = -(x - w_j), so a shift by c_a changes
     # every unit's activation by exactly -c_a
-    rng = np.random.default_rng(0)
-    shifts = np.array([0.5, -0.5, 0.1, -0.2])
-    x = rng.uniform(10.0, 20.0, (800, 1))
-    actions = rng.integers(0, 4, size=800)
-    transitions = Transitions(x, actions, x + shifts[actions, None], np.zeros(800, bool), 4)
-    features = FakeFeatureLearner(np.array([[0.0], [1.0], [2.0]]))
+    shifts, transitions, features = shifted_line()
     predictor = RidgeGradientPredictor("activation", ridge=0.0)
     report = predictor.fit(transitions, features, 4, holdout=0.2)
     for unit in range(3):
@@ -520,12 +528,7 @@ def test_the_noise_ablation_validates_and_runs_at_a_tiny_budget(tmp_path: Path) 
 def test_the_value_model_is_fitted_q_iteration_with_a_known_answer() -> None:
     # the 1-d problem of the activation test: every unit's reward for primitive a is r_a =
     # -shift_a from everywhere, so Q^0 = r and Q^k = r + gamma max(0, max_b Q^(k-1)_b)
-    rng = np.random.default_rng(0)
-    shifts = np.array([0.5, -0.5, 0.1, -0.2])
-    x = rng.uniform(10.0, 20.0, (800, 1))
-    actions = rng.integers(0, 4, size=800)
-    transitions = Transitions(x, actions, x + shifts[actions, None], np.zeros(800, bool), 4)
-    features = FakeFeatureLearner(np.array([[0.0], [1.0], [2.0]]))
+    shifts, transitions, features = shifted_line()
     gamma, iterations = 0.5, 3
     predictor = RidgeGradientPredictor("value", ridge=0.0, gamma=gamma, iterations=iterations)
     report = predictor.fit(transitions, features, 4, holdout=0.2)
