@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 
 import sopta
-from sopta import Transitions
+from sopta import OptionTransitions
 from sopta.testing import check_causal_map
 from sopta_plugins.causal_map import TransitionCounts
 
 
 def _batch(rows: list[tuple[int, int, int, int, float, float, float, float, bool, bool]]):
     columns = list(zip(*rows, strict=True))
-    return Transitions(
+    return OptionTransitions(
         state=np.array(columns[0]),
         option=np.array(columns[1]),
         next_state=np.array(columns[2]),
@@ -117,7 +117,7 @@ def test_out_of_range_states_are_refused() -> None:
 
 def test_transitions_check_their_shapes() -> None:
     with pytest.raises(sopta.SoptaError, match="pose must have shape"):
-        Transitions(
+        OptionTransitions(
             state=np.zeros(2, dtype=int),
             option=np.zeros(2, dtype=int),
             next_state=np.zeros(2, dtype=int),

@@ -60,7 +60,7 @@ def test_run_writes_the_whole_store(tmp_path: Path) -> None:
     assert meta["experiment"] == "fake-demo" and meta["sopta_version"] == sopta.__version__
     assert "fake_plugin" in meta["plugins"]
     log = (out / "conditions" / "options" / "run-0" / "episodes.csv").read_text().splitlines()
-    assert log[0] == "episode,ret,steps,decisions,collisions,reached_goal,wall_s"
+    assert log[0] == "episode,ret,steps,decisions,collisions,reached_goal,wall_s,peeks"
     assert len(log) == 7
     assert (out / "figures" / "figure4_learning_curves.png").is_file()
     assert (out / "figures" / "figure3_prototypes.png").is_file()
@@ -139,7 +139,7 @@ def test_the_progress_display_reads_the_attempt_being_written(tmp_path: Path) ->
     with EpisodeLog(attempt / "episodes.csv") as log:
         for episode in range(3):
             row = {"episode": episode, "ret": 1.5, "steps": 2, "decisions": 1, "collisions": 0}
-            log.append({**row, "reached_goal": False, "wall_s": 0.1})
+            log.append({**row, "reached_goal": False, "wall_s": 0.1, "peeks": 0})
     assert log.rows == 3
     assert not store.run_done("options", 0)  # written, but not committed
     assert len(store.read_episodes("options", 0, complete_only=False)["ret"]) == 3

@@ -170,9 +170,9 @@ def project(tmp_path_factory: pytest.TempPathFactory) -> Project:
 
 @pytest.fixture(scope="module")
 def slow(tmp_path_factory: pytest.TempPathFactory) -> Project:
-    """Feature jobs of a few seconds each: long enough to kill the main process while its
+    """Feature jobs of several seconds each: long enough to kill the main process while its
     pool workers are busy (the task jobs stay as short as in CONFIG)."""
-    text = CONFIG.replace("steps: 400, restart_every: 200", "steps: 60000, restart_every: 3000")
+    text = CONFIG.replace("steps: 400, restart_every: 200", "steps: 250000, restart_every: 3000")
     return _project(tmp_path_factory.mktemp("slow"), text)
 
 

@@ -73,11 +73,11 @@ def test_option_statistics_on_a_hand_made_map() -> None:
         (1, 0, 1),
         (1, 0, 1),
     ]
-    from sopta import Transitions
+    from sopta import OptionTransitions
 
     n = len(rows)
     causal_map.record(
-        Transitions(
+        OptionTransitions(
             state=np.array([r[0] for r in rows]),
             option=np.array([r[1] for r in rows]),
             next_state=np.array([r[2] for r in rows]),
@@ -198,14 +198,14 @@ def test_compare_shows_a_row_per_feature_set(experiment_dir: Path, capsys) -> No
 
 
 def test_map_size_counts_states_transitions_and_deterministic_pairs() -> None:
-    from sopta import Transitions
+    from sopta import OptionTransitions
     from sopta._map_command import map_size
 
     causal_map = TransitionCounts(n_states=4, n_options=2)
     rows = [(0, 0, 1), (0, 0, 1), (0, 1, 2), (0, 1, 3), (1, 0, 2)]  # (0, 0) deterministic
     n = len(rows)
     causal_map.record(
-        Transitions(
+        OptionTransitions(
             state=np.array([r[0] for r in rows]),
             option=np.array([r[1] for r in rows]),
             next_state=np.array([r[2] for r in rows]),

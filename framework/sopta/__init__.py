@@ -20,11 +20,13 @@ import warnings
 from typing import Any
 
 from ._agent import Agent, EpisodeRecord, run_episode
-from ._causal_map import CausalMap, Outcomes, StatePoses, Transitions
+from ._causal_map import CausalMap, OptionTransitions, Outcomes, StatePoses
 from ._errors import ConfigError, ConfigFieldError, PluginError, SoptaError
+from ._experience import RecordingWorld, TransitionRecorder
 from ._hookspecs import hookimpl
 from ._inputs import checked_input, checked_samples
 from ._interfaces import (
+    BoolArray,
     BuildContext,
     ExplorationReport,
     Explorer,
@@ -32,13 +34,21 @@ from ._interfaces import (
     FloatArray,
     IntArray,
     Learner,
+    PrimitiveTransitions,
     Runner,
     Sensor,
     State,
     Step,
     World,
 )
-from ._options import ControlLaw, ControlLawOption, Option, OptionContext, PrimitiveOption
+from ._options import (
+    ControlLaw,
+    ControlLawOption,
+    LearnedControlLaw,
+    Option,
+    OptionContext,
+    PrimitiveOption,
+)
 from ._records import BenchmarkSpec, ComponentConfig, ComponentSpec, ConfigModel
 from ._registry import Registry, get_registry
 from ._state_io import atomic_write_bytes, load_state, save_state, state_int
@@ -48,6 +58,7 @@ from ._yaml import parse_yaml_text
 __all__ = [
     "Agent",
     "BenchmarkSpec",
+    "BoolArray",
     "BuildContext",
     "CausalMap",
     "ComponentConfig",
@@ -63,12 +74,16 @@ __all__ = [
     "FeatureLearner",
     "FloatArray",
     "IntArray",
+    "LearnedControlLaw",
     "Learner",
     "Option",
     "OptionContext",
+    "OptionTransitions",
     "Outcomes",
     "PluginError",
     "PrimitiveOption",
+    "PrimitiveTransitions",
+    "RecordingWorld",
     "Registry",
     "Runner",
     "Sensor",
@@ -76,7 +91,7 @@ __all__ = [
     "State",
     "StatePoses",
     "Step",
-    "Transitions",
+    "TransitionRecorder",
     "World",
     "__version__",
     "atomic_write_bytes",

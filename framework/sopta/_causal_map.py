@@ -24,13 +24,13 @@ from numpy.typing import NDArray
 from ._errors import SoptaError
 from ._interfaces import FloatArray, IntArray
 
-__all__ = ["CausalMap", "Outcomes", "StatePoses", "Transitions"]
+__all__ = ["CausalMap", "Outcomes", "StatePoses", "OptionTransitions"]
 
 BoolArray = NDArray[np.bool_]
 
 
 @dataclass(frozen=True, slots=True)
-class Transitions:
+class OptionTransitions:
     """A batch of option executions (typically one episode's), one row per execution.
 
     Attributes:
@@ -57,15 +57,19 @@ class Transitions:
         n = len(self.state)
         for name in ("option", "next_state", "steps", "reward", "terminated", "truncated"):
             if len(getattr(self, name)) != n:
-                raise SoptaError(f"Transitions.{name} has {len(getattr(self, name))} rows, not {n}")
+                raise SoptaError(
+                    f"OptionTransitions.{name} has {len(getattr(self, name))} rows, not {n}"
+                )
         if self.pose.shape != (n, 3):
-            raise SoptaError(f"Transitions.pose must have shape ({n}, 3), got {self.pose.shape}")
+            raise SoptaError(
+                f"OptionTransitions.pose must have shape ({n}, 3), got {self.pose.shape}"
+            )
 
     def __len__(self) -> int:
         return len(self.state)
 
     @classmethod
-    def empty(cls) -> Transitions:
+    def empty(cls) -> OptionTransitions:
         ints = np.zeros(0, dtype=np.int64)
         return cls(
             ints,
@@ -142,7 +146,7 @@ class CausalMap(ABC):
     n_options: int
 
     @abstractmethod
-    def record(self, transitions: Transitions) -> None:
+    def record(self, transitions: OptionTransitions) -> None:
         """Add a batch of executions."""
 
     @abstractmethod

@@ -104,6 +104,11 @@ def _parser() -> argparse.ArgumentParser:
         help="start afresh in --out: the results already there are moved aside to "
         "OUT.replaced-<time> (never deleted)",
     )
+    run.add_argument(
+        "--conditions",
+        help="run only these conditions (comma-separated names); each run's numbers are the "
+        "same as in the whole experiment (seeds depend on the run only)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress display")
 
     validate = sub.add_parser("validate", help="validate config files (exit 0 only if all are)")

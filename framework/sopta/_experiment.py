@@ -27,6 +27,7 @@ from ._experiment_jobs import (
     feature_hash,
     feature_job,
     feature_set_of,
+    law_key,
     task_job,
 )
 from ._interfaces import BuildContext, Runner
@@ -154,6 +155,12 @@ def _run_locked(
     config_dir = str(experiment.config_dir.resolve())
     agents = {name: agent.model_dump(mode="json") for name, agent in experiment.conditions.items()}
     hashes = {name: feature_hash(agent) for name, agent in agents.items()}
+    # the control laws of every condition sharing a feature set: those that learn from the
+    # exploration walk are fitted by the feature job, beside the features
+    laws: dict[str, dict[str, dict[str, Any]]] = {}
+    for name, agent in agents.items():
+        for law in agent["actions"].get("laws", []):
+            laws.setdefault(hashes[name], {})[law_key(law)] = law
 
     n_sets = config.feature_sets if config.feature_sets is not None else config.runs
     feature_jobs: list[FeatureJob] = []
@@ -183,6 +190,7 @@ def _run_locked(
                     attempt=uuid.uuid4().hex[:12],
                     inputs=inputs,
                     conditions=users,
+                    laws=tuple(laws.get(hashes[name], {}).values()),
                 )
             )
     task_jobs: list[TaskJob] = []

@@ -3,12 +3,16 @@ tasks, and depend only on the config and a seed.
 
 1. feature jobs: one per feature set -- explore and train the feature learner, save it;
    conditions whose world, explorer and feature learner are identical share it (the paper used
-   the same feature set for both conditions);
-2. task jobs: one per (condition, run) -- load the features, learn the task for ``episodes``
-   episodes, log every episode, evaluate greedily, save the policy.
+   the same feature set for both conditions). When a condition's options use a control law
+   that learns from the walk (``LearnedControlLaw``), the walk's transitions are recorded, the
+   law is fitted on them once the features are learned, and saved beside the features:
+   ``features/<hash>/set-<k>.law-<key>.npz`` (``key``: the hash of the law's config), its fit
+   report inside the feature set's report;
+2. task jobs: one per (condition, run) -- load the features (and fitted laws), learn the task
+   for ``episodes`` episodes, log every episode, evaluate greedily, save the policy.
 
-A job writes only into its own attempt (a temporary feature file, an attempt directory) and
-returns the sha256 of what it wrote; the driver, which holds the results directory's lock,
+A job writes only into its own attempt (temporary feature and law files, an attempt directory)
+and returns the sha256 of what it wrote; the driver, which holds the results directory's lock,
 checks and commits it (see ``_store``). A failing job says which job it was.
 """
 
@@ -21,14 +25,16 @@ from typing import Any
 
 import numpy as np
 
-from ._agent import build_agent, build_world, learn_features, run_episode, seeds_for
+from ._agent import build_agent, build_world, learn_features, learned_laws, run_episode, seeds_for
 from ._config import build_models, config_hash
 from ._diagnostics import feature_quality
 from ._errors import SoptaError
-from ._interfaces import FeatureLearner
+from ._experience import TransitionRecorder
+from ._interfaces import BuildContext, FeatureLearner
+from ._options import LearnedControlLaw
 from ._preflight import verify_input_digests
 from ._registry import Registry, get_registry
-from ._store import EpisodeLog, ResultsStore, file_sha256, write_json
+from ._store import EpisodeLog, ResultsStore, file_sha256, read_json, write_json
 
 __all__ = [
     "FeatureJob",
@@ -36,6 +42,8 @@ __all__ = [
     "feature_hash",
     "feature_job",
     "feature_set_of",
+    "law_file",
+    "law_key",
     "load_features",
     "task_job",
 ]
@@ -59,6 +67,20 @@ def feature_set_of(run: int, runs: int, feature_sets: int | None) -> int:
     return run // (runs // feature_sets)
 
 
+def law_key(law: dict[str, Any]) -> str:
+    """Identity of a fitted control law within a feature set: the hash of its config."""
+    return config_hash(law)
+
+
+def law_name(key: str) -> str:
+    """The suffix of a fitted law's file beside its feature set's (``set-<k>.<suffix>``)."""
+    return f"law-{key}.npz"
+
+
+def law_file(store: ResultsStore, feature_hash: str, feature_set: int, key: str) -> Path:
+    return store.feature_companion_file(feature_hash, feature_set, law_name(key))
+
+
 @dataclass(frozen=True)
 class FeatureJob:
     """Learn feature set ``feature_set``: its seeds are those of run ``feature_set``, so that with
@@ -77,6 +99,9 @@ class FeatureJob:
     inputs: dict[str, dict[str, str]] = field(default_factory=dict)
     #: the conditions that use this feature set (for messages)
     conditions: tuple[str, ...] = ()
+    #: control-law configs of every condition sharing this feature set (those that learn from
+    #: the walk are fitted here)
+    laws: tuple[dict[str, Any], ...] = ()
 
     @property
     def label(self) -> str:
@@ -134,6 +159,26 @@ def load_features(registry: Registry, agent_config: Any, path: Path) -> FeatureL
     return features
 
 
+def _laws_to_fit(
+    registry: Registry, laws: tuple[dict[str, Any], ...], config_dir: Path, seed: int
+) -> dict[str, LearnedControlLaw]:
+    """The learned control laws among ``laws``, built, by key."""
+    learned: dict[str, LearnedControlLaw] = {}
+    for law in laws:
+        model = registry.get("control_law", law["type"]).spec.config_model.model_validate(law)
+        built = registry.build("control_law", model, BuildContext(config_dir=config_dir, seed=seed))
+        if isinstance(built, LearnedControlLaw):
+            learned[law_key(law)] = built
+    return learned
+
+
+def _recorder_for(laws: dict[str, LearnedControlLaw]) -> TransitionRecorder | None:
+    if not laws:
+        return None
+    wanted = [law.max_transitions for law in laws.values()]
+    return TransitionRecorder(None if None in wanted else max(w for w in wanted if w))
+
+
 def feature_job(job: FeatureJob) -> dict[str, Any]:
     """Explore and train the feature learner; save it to this attempt's file."""
     return _named(job, _feature_job)
@@ -144,14 +189,30 @@ def _feature_job(job: FeatureJob) -> dict[str, Any]:
     store = ResultsStore(Path(job.out))
     seeds = seeds_for(job.seed, job.feature_set)
     start = time.perf_counter()
+    laws = _laws_to_fit(registry, job.laws, Path(job.config_dir), seeds["features"])
+    recorder = _recorder_for(laws)
     features, report = learn_features(
-        agent_config, registry, Path(job.config_dir), seeds["features"]
+        agent_config, registry, Path(job.config_dir), seeds["features"], recorder=recorder
     )
     if job.attempt:
         target = store.feature_attempt_file(job.feature_hash, job.feature_set, job.attempt)
     else:
         target = store.feature_file(job.feature_hash, job.feature_set)
     features.save(target)
+    fits: dict[str, Any] = {}
+    companions: dict[str, str] = {}
+    for key, law in laws.items():
+        assert recorder is not None
+        fit_start = time.perf_counter()
+        # a generator of its own per law: fitting one law never changes another's numbers
+        rng = np.random.default_rng([seeds["features"], int(key[:8], 16)])
+        fit = law.fit(recorder.transitions(), features, rng)
+        path = store.feature_companion_file(
+            job.feature_hash, job.feature_set, law_name(key), attempt=job.attempt
+        )
+        law.save(path)
+        companions[law_name(key)] = file_sha256(path)
+        fits[key] = {**fit, "fit_wall_s": time.perf_counter() - fit_start}
     # the features as a map of the world's sensations, probed at random free poses (its own
     # stream: the probe changes nothing the task runs draw)
     world = build_world(agent_config, registry, Path(job.config_dir), seeds["features"])
@@ -169,6 +230,8 @@ def _feature_job(job: FeatureJob) -> dict[str, Any]:
         "quantization_error": quality.quantization_error,
         "units_used": quality.units_used,
         "probe_samples": quality.samples,
+        "control_law_fits": fits,
+        "companions": companions,
         "wall_s": time.perf_counter() - start,
         "sha256": file_sha256(target),
     }
@@ -194,6 +257,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     agent = build_agent(
         agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
     )
+    fits = _load_laws(store, job, agent.options)
     attempt = job.attempt or "direct"
     run_dir = store.begin_run(job.condition, job.run, attempt)
     rng = np.random.default_rng(seeds["world"])
@@ -216,6 +280,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
             "decisions": record.decisions,
             "steps": record.steps,
             "collisions": record.collisions,
+            "peeks": record.peeks,
         }
         write_json(
             run_dir / "greedy.json",
@@ -242,6 +307,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         "feature_set": job.feature_set,
         "final_return": float(np.mean(window)),
         "greedy": greedy,
+        "control_law_fits": fits,
         "wall_s": time.perf_counter() - start,
         "episodes_rows": log.rows,
         "files": files,
@@ -249,3 +315,27 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     if not job.attempt:
         store.commit_run(job.condition, job.run, attempt, result)
     return result
+
+
+def _load_laws(store: ResultsStore, job: TaskJob, options: list[Any]) -> dict[str, Any]:
+    """Restore every learned control law of the options from the feature set's fitted file;
+    return their fit reports (from the feature set's report) by key."""
+    fits: dict[str, Any] = {}
+    laws = job.agent["actions"].get("laws", [])
+    learned = learned_laws(options)
+    if not learned:
+        return fits
+    report = read_json(store.feature_report_file(job.feature_hash, job.feature_set))
+    for index, law in learned:
+        key = law_key(laws[index])
+        path = law_file(store, job.feature_hash, job.feature_set, key)
+        if not path.is_file():
+            raise SoptaError(
+                f"{path}: control law {laws[index]['type']!r} of condition {job.condition!r} "
+                "was not fitted with the features of this run (the feature set was learned "
+                "without it); rerun into a new --out"
+            )
+        law.load(path)
+        if key not in fits:
+            fits[key] = (report.get("control_law_fits") or {}).get(key)
+    return fits

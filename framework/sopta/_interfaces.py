@@ -21,6 +21,7 @@ from ._inputs import checked_input, checked_samples
 
 FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
+BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "BuildContext",
@@ -28,6 +29,7 @@ __all__ = [
     "Explorer",
     "FeatureLearner",
     "Learner",
+    "PrimitiveTransitions",
     "Runner",
     "Sensor",
     "State",
@@ -139,6 +141,17 @@ class World(ABC):
     @abstractmethod
     def peek(self, action: int) -> FloatArray:
         """Return the observation the action would produce, without changing any state."""
+
+    def inverse_action(self, action: int) -> int | None:
+        """The primitive that undoes ``action``, or None when no primitive does.
+
+        Undoing means: from any pose where ``action`` moved the robot without colliding,
+        taking the inverse right after brings the robot back to the pose it started from (the
+        laser maze: ahead <-> back, left <-> right). A robot that samples a gradient by trying a
+        primitive and coming back (hill climbing's ``sampled`` mode) needs it. Default: None,
+        irreversible actions.
+        """
+        return None
 
     @abstractmethod
     def observe(self) -> FloatArray:
@@ -294,6 +307,28 @@ class State:
     winner: int
     features: FloatArray
     available: NDArray[np.bool_] | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class PrimitiveTransitions:
+    """Primitive transitions ``(x_t, a_t, x_t+1)`` an agent experienced, in the order seen.
+
+    Attributes:
+        observations: the sensations ``x_t`` before each move, shape (n, dim).
+        actions: the primitives ``a_t``, shape (n,).
+        next_observations: the sensations ``x_t+1`` right after, shape (n, dim).
+        collided: the move collided (and was undone), shape (n,).
+        n_actions: the world's number of primitives (some may never have been taken).
+    """
+
+    observations: FloatArray
+    actions: IntArray
+    next_observations: FloatArray
+    collided: BoolArray
+    n_actions: int
+
+    def __len__(self) -> int:
+        return len(self.actions)
 
 
 class Learner(ABC):

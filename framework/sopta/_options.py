@@ -9,16 +9,19 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._errors import SoptaError
-from ._interfaces import FeatureLearner, FloatArray, State, World
+from ._interfaces import FeatureLearner, FloatArray, PrimitiveTransitions, State, World
 
 __all__ = [
     "ControlLaw",
     "ControlLawOption",
+    "LearnedControlLaw",
     "Option",
     "OptionContext",
     "PrimitiveOption",
@@ -39,7 +42,8 @@ class OptionContext:
         observation: current sensation; winner: its winning unit.
         start_winner: the winner when the current option started.
         steps: primitive steps of the current option; reward: its discounted reward.
-        episode_steps, episode_return, collisions: totals over the episode.
+        peeks: lookahead calls (:meth:`peek`) of the current option.
+        episode_steps, episode_return, collisions, episode_peeks: totals over the episode.
         terminated, truncated: the episode has ended (goal / step cap).
         collided: the last step collided.
         trajectory: list of poses after every step when recording, else None.
@@ -49,11 +53,13 @@ class OptionContext:
         "_discount",
         "collided",
         "collisions",
+        "episode_peeks",
         "episode_return",
         "episode_steps",
         "features",
         "gamma",
         "observation",
+        "peeks",
         "reward",
         "start_winner",
         "steps",
@@ -87,6 +93,8 @@ class OptionContext:
         self.steps = 0
         self.reward = 0.0
         self._discount = 1.0
+        self.peeks = 0
+        self.episode_peeks = 0
         self.episode_steps = 0
         self.episode_return = 0.0
         self.collisions = 0
@@ -106,6 +114,7 @@ class OptionContext:
         self.steps = 0
         self.reward = 0.0
         self._discount = 1.0
+        self.peeks = 0
 
     def step(self, action: int) -> bool:
         """Take one primitive step; return True while the episode goes on."""
@@ -131,7 +140,15 @@ class OptionContext:
         return not (result.terminated or result.truncated)
 
     def peek(self, action: int) -> FloatArray:
-        """The sensation ``action`` would produce, without moving."""
+        """The sensation ``action`` would produce, without moving.
+
+        A look into the future that a real robot does not have (the simulator answers it for
+        free), so every call is counted: ``peeks`` for the option, ``episode_peeks`` for the
+        episode (the episode log's ``peeks`` column). Control laws must look ahead through
+        this method, never through ``world.peek``, so that the count is honest.
+        """
+        self.peeks += 1
+        self.episode_peeks += 1
         return self.world.peek(action)
 
 
@@ -145,6 +162,39 @@ class ControlLaw(ABC):
         ``action`` is the primitive the enclosing option is built on (trajectory following
         repeats it; hill climbing ignores it).
         """
+
+
+class LearnedControlLaw(ControlLaw):
+    """A control law that learns from the agent's own experience before the task.
+
+    The core records the primitive transitions of the exploration phase (the walk that trains
+    the features; ``sopta.TransitionRecorder``), and once the features are learned it calls
+    :meth:`fit` once per run and saves the law with :meth:`save` beside the features; every
+    task run of a condition that uses the law restores it with :meth:`load` (so conditions that
+    share a feature set share the fit). Nothing but the transitions and the learned features
+    is given: a law learns what a robot could learn from its own walk.
+    """
+
+    #: the most transitions :meth:`fit` wants (the recorder keeps the first this many);
+    #: None: all of them
+    max_transitions: int | None = None
+
+    @abstractmethod
+    def fit(
+        self, transitions: PrimitiveTransitions, features: FeatureLearner, rng: np.random.Generator
+    ) -> dict[str, Any]:
+        """Learn from ``transitions`` seen with ``features`` learned; return the fit report
+        (JSON-able; at least the held-out error), which the core writes into the results
+        store."""
+
+    @abstractmethod
+    def save(self, path: str | Path) -> None:
+        """Write the fitted state to ``path`` in a safe format (no pickle)."""
+
+    @abstractmethod
+    def load(self, path: str | Path) -> None:
+        """Restore the state written by ``save``; a foreign or corrupted file, or one fitted
+        for other features, raises SoptaError."""
 
 
 class Option(ABC):

@@ -68,7 +68,16 @@ __all__ = [
     "write_json",
 ]
 
-EPISODE_FIELDS = ("episode", "ret", "steps", "decisions", "collisions", "reached_goal", "wall_s")
+EPISODE_FIELDS = (
+    "episode",
+    "ret",
+    "steps",
+    "decisions",
+    "collisions",
+    "reached_goal",
+    "wall_s",
+    "peeks",  # lookahead calls (OptionContext.peek): free looks no real robot has
+)
 
 #: files of a results directory that belong to no experiment result
 _LOCK_NAME = ".lock"
@@ -371,6 +380,16 @@ class ResultsStore:
         """Where a feature job writes before the lock holder commits its file."""
         return self.root / "features" / feature_hash / f".set-{feature_set}.attempt-{attempt}.npz"
 
+    def feature_companion_file(
+        self, feature_hash: str, feature_set: int, name: str, *, attempt: str = ""
+    ) -> Path:
+        """A file that belongs to a feature set (a control law fitted on its exploration walk):
+        ``set-<k>.<name>``, or this attempt's temporary one before the commit."""
+        directory = self.root / "features" / feature_hash
+        if attempt:
+            return directory / f".set-{feature_set}.attempt-{attempt}.{name}"
+        return directory / f"set-{feature_set}.{name}"
+
     def features_problem(self, feature_hash: str, feature_set: int) -> str | None:
         """Why a feature set is not usable (missing, or not what was committed)."""
         report_file = self.feature_report_file(feature_hash, feature_set)
@@ -389,6 +408,15 @@ class ResultsStore:
             return f"{feature_file.name} is missing"
         if file_sha256(feature_file) != report["sha256"]:
             return f"{feature_file.name} does not match the sha256 recorded in {report_file.name}"
+        companions = report.get("companions") or {}
+        if not isinstance(companions, dict):
+            return f"{report_file.name} records its companion files wrongly"
+        for name, digest in companions.items():
+            path = self.feature_companion_file(feature_hash, feature_set, str(name))
+            if not path.is_file():
+                return f"{path.name} is missing"
+            if file_sha256(path) != digest:
+                return f"{path.name} does not match the sha256 recorded in {report_file.name}"
         return None
 
     def features_done(self, feature_hash: str, feature_set: int) -> bool:
@@ -408,6 +436,21 @@ class ResultsStore:
                 f"{staged}: the file of feature set {feature_set} is missing or not what its "
                 "job wrote"
             )
+        companions = report.get("companions") or {}
+        for name, digest in companions.items():
+            staged_companion = self.feature_companion_file(
+                feature_hash, feature_set, name, attempt=attempt
+            )
+            if not staged_companion.is_file() or file_sha256(staged_companion) != digest:
+                raise SoptaError(
+                    f"{staged_companion}: {name} of feature set {feature_set} is missing or not "
+                    "what its job wrote"
+                )
+        for name in companions:
+            os.replace(
+                self.feature_companion_file(feature_hash, feature_set, name, attempt=attempt),
+                self.feature_companion_file(feature_hash, feature_set, name),
+            )
         os.replace(staged, self.feature_file(feature_hash, feature_set))
         write_json(
             self.feature_report_file(feature_hash, feature_set),
@@ -418,6 +461,9 @@ class ResultsStore:
     def discard_features(self, feature_hash: str, feature_set: int) -> None:
         self.feature_report_file(feature_hash, feature_set).unlink(missing_ok=True)
         self.feature_file(feature_hash, feature_set).unlink(missing_ok=True)
+        directory = self.root / "features" / feature_hash
+        for path in directory.glob(f"set-{feature_set}.*") if directory.is_dir() else []:
+            path.unlink(missing_ok=True)
 
     # -- runs ---------------------------------------------------------------------------------
     def run_dir(self, condition: str, run: int) -> Path:

@@ -43,8 +43,10 @@ def _run_record(store: ResultsStore, condition: str, run: int, final_window: int
         raise SoptaError(f"{store.run_dir(condition, run)}: run is not complete")
     log = store.read_episodes(condition, run)
     result = read_json(store.result_file(condition, run))
+    episodes = len(log["ret"])
     return {
-        "episodes": len(log["ret"]),
+        "episodes": episodes,
+        "peeks": float(log["peeks"].mean()) if episodes else 0.0,
         "final_return": float(log["ret"][-final_window:].mean()),
         "final_goal_share": float(log["reached_goal"][-final_window:].mean()),
         "greedy": result.get("greedy"),
@@ -65,6 +67,8 @@ def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
         "final_return": summarize(np.array(finals)),
         "final_returns": finals,
         "final_goal_share": float(np.mean([r["final_goal_share"] for r in records])),
+        # lookahead calls per training episode, mean over the runs: the price of peeking
+        "peeks_per_episode": float(np.mean([r["peeks"] for r in records])) if records else None,
         "greedy": {
             "reached_goal": float(np.mean([bool(g["reached_goal"]) for g in greedy]))
             if greedy
@@ -109,4 +113,6 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
             f", median {greedy['decisions_to_goal']:.0f} decisions / "
             f"{greedy['steps_to_goal']:.0f} steps"
         )
+    if cond.get("peeks_per_episode"):
+        text += f"; {cond['peeks_per_episode']:.0f} peeks/episode"
     return text

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._causal_map import CausalMap, Transitions
+from .._causal_map import CausalMap, OptionTransitions
 from .._interfaces import BuildContext
 from ._core import Maker, bad_state_files, expect, expect_built, expect_soptaerror
 
@@ -19,13 +19,13 @@ __all__ = ["causal_map_checks", "random_transitions"]
 
 def random_transitions(
     n_states: int, n_options: int, count: int, seed: int, *, goal_share: float = 0.05
-) -> Transitions:
+) -> OptionTransitions:
     """``count`` executions with random states, options, durations, rewards and poses; a
     ``goal_share`` of them end at the goal and a few are cut by the step cap."""
     rng = np.random.default_rng(seed)
     goal = rng.random(count) < goal_share
     cut = ~goal & (rng.random(count) < 0.02)
-    return Transitions(
+    return OptionTransitions(
         state=rng.integers(0, n_states, count),
         option=rng.integers(0, n_options, count),
         next_state=rng.integers(0, n_states, count),
@@ -50,7 +50,7 @@ class _CausalMapChecks:
         expect_built(causal_map, CausalMap)
         return causal_map
 
-    def batches(self) -> list[Transitions]:
+    def batches(self) -> list[OptionTransitions]:
         return [
             random_transitions(self.n_states, self.n_options, 50, self.seed + i) for i in range(4)
         ]
@@ -131,8 +131,11 @@ class _CausalMapChecks:
     def batch_boundaries_change_nothing(self) -> None:
         whole, split = self.fresh(), self.fresh()
         batches = self.batches()
-        joined = Transitions(
-            *(np.concatenate([getattr(b, f.name) for b in batches]) for f in fields(Transitions))
+        joined = OptionTransitions(
+            *(
+                np.concatenate([getattr(b, f.name) for b in batches])
+                for f in fields(OptionTransitions)
+            )
         )
         whole.record(joined)
         for batch in batches:
@@ -173,7 +176,7 @@ class _CausalMapChecks:
     def reports_misuse(self) -> None:
         causal_map = self.fresh()
         bad = random_transitions(self.n_states, self.n_options, 5, self.seed)
-        outside = Transitions(
+        outside = OptionTransitions(
             bad.state,
             bad.option,
             np.full(5, self.n_states),

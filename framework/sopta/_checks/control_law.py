@@ -8,8 +8,9 @@ from typing import Any
 import numpy as np
 
 from .._errors import SoptaError
+from .._experience import TransitionRecorder
 from .._interfaces import BuildContext, FeatureLearner, FloatArray, Step, World
-from .._options import ControlLaw, OptionContext
+from .._options import ControlLaw, LearnedControlLaw, OptionContext
 from ._core import Maker, expect, expect_built
 
 __all__ = ["control_law_checks"]
@@ -74,6 +75,17 @@ class _ControlLawChecks:
     def fresh(self) -> ControlLaw:
         law = self.make(BuildContext(seed=self.seed))
         expect_built(law, ControlLaw)
+        if isinstance(law, LearnedControlLaw):
+            # as the core does: fit it on a random walk through the ground world first
+            world, features = self.world(self.max_steps)
+            recorder = TransitionRecorder(law.max_transitions)
+            walk = recorder.wrap(world)
+            rng = np.random.default_rng(self.seed)
+            for _ in range(5):
+                walk.place(world.sample_free_pose(rng))
+                for _ in range(100):
+                    walk.move(int(rng.integers(world.n_actions)))
+            law.fit(recorder.transitions(), features, np.random.default_rng(self.seed))
         return law
 
     def episode(self, cap: int, *, record: bool = False) -> tuple[_Watched, OptionContext]:

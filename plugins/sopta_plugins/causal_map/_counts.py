@@ -23,10 +23,10 @@ from sopta import (
     CausalMap,
     FloatArray,
     IntArray,
+    OptionTransitions,
     Outcomes,
     SoptaError,
     StatePoses,
-    Transitions,
     load_state,
     save_state,
 )
@@ -70,7 +70,7 @@ class TransitionCounts(CausalMap):
         self.moments: FloatArray = np.zeros((self.n_states, 7))
 
     # -- recording ---------------------------------------------------------------------------
-    def record(self, transitions: Transitions) -> None:
+    def record(self, transitions: OptionTransitions) -> None:
         if len(transitions) == 0:
             return
         s = np.asarray(transitions.state, dtype=np.int64)
