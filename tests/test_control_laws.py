@@ -384,3 +384,26 @@ def test_tf_then_hc_on_the_real_tmaze() -> None:
 
 def test_an_options_episode_on_the_real_tmaze() -> None:
     check_an_options_episode_with_sarsa(laser_world())
+
+
+@pytest.mark.parametrize("mode", ["lookahead", "sampled"])
+@pytest.mark.parametrize("accelerate", [True, False], ids=["numba", "numpy"])
+def test_forbid_inverse_never_takes_nor_looks_at_the_inverse_primitive(
+    mode: str, accelerate: bool
+) -> None:
+    """At x = 6, past unit 1's prototype (x = 3), hill climbing climbs back towards it; bound
+    to 'ahead' with forbid_inverse it may not take 'back' and, in lookahead mode, looks at the
+    three other primitives only."""
+    world = FakeWorld(length=10)
+    features = two_units(world)
+    ctx = context(world, features, x=4.0)
+    hc(mode=mode, accelerate=accelerate).run(ctx, AHEAD)
+    assert position(ctx) == 3.0  # climbed back to unit 1's prototype
+    ctx = context(world, features, x=4.0)
+    hc(mode=mode, accelerate=accelerate, forbid_inverse=True).run(ctx, AHEAD)
+    assert position(ctx) == 4.0  # 'back' was the only improving move, and it is forbidden
+    if mode == "lookahead":
+        assert ctx.peeks == 3  # one look at ahead, left and right; none at back
+    ctx = context(world, features, x=4.0)
+    hc(mode=mode, accelerate=accelerate, forbid_inverse=True).run(ctx, BACK)
+    assert position(ctx) == 3.0  # bound to 'back', the inverse is 'ahead': back is allowed

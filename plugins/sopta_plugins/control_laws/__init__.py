@@ -68,6 +68,11 @@ class HillClimbingConfig(ComponentConfig):
     accelerate: bool = Field(
         True, description="numba gradient kernel (true) or the numpy reference (false)"
     )
+    forbid_inverse: bool = Field(
+        False,
+        description="never take (or look at) the inverse of the option's primitive, so the "
+        "climb cannot undo what trajectory following did",
+    )
 
 
 class RidgeModelConfig(BaseModel):
@@ -150,6 +155,7 @@ def build_hill_climbing(config: HillClimbingConfig, ctx: BuildContext) -> HillCl
         target=config.target,
         accelerate=config.accelerate,
         mode=config.mode,
+        forbid_inverse=config.forbid_inverse,
     )
 
 

@@ -94,6 +94,12 @@ class HillClimbing(ControlLaw):
     :func:`activation_gradients`; the two agree to rounding (the sums of squares are added in
     a different order), so a different choice is possible only between actions whose
     gradients tie to ~1e-15.
+
+    ``forbid_inverse=True``: the climb never takes the inverse of the option's own primitive
+    (``world.inverse_action(action)``: no ``back`` in ``tf-ahead-then-hillclimb``, no ``left``
+    in ``tf-right-then-hillclimb``), and does not look at it: the high-level action goes on
+    in its own direction, so hill climbing cannot undo what trajectory following did and
+    carry the robot back to the distinctive state the option left.
     """
 
     def __init__(
@@ -104,6 +110,7 @@ class HillClimbing(ControlLaw):
         target: str = "current_winner",
         accelerate: bool = True,
         mode: str = "lookahead",
+        forbid_inverse: bool = False,
     ) -> None:
         if stop_rule not in ("nonpositive", "negative"):
             raise ValueError(f"unknown stop_rule {stop_rule!r}")
@@ -112,6 +119,7 @@ class HillClimbing(ControlLaw):
         if mode not in ("lookahead", "sampled"):
             raise ValueError(f"unknown mode {mode!r}")
         self.mode = mode
+        self.forbid_inverse = bool(forbid_inverse)
         self.max_steps = int(max_steps)
         self.stop_rule = stop_rule
         self.tolerance = float(tolerance)
@@ -138,11 +146,13 @@ class HillClimbing(ControlLaw):
         strict = self._strict
         accelerate = self.accelerate
         inverse = _inverses(ctx.world) if self.mode == "sampled" else None
+        # the option's inverse primitive, never taken nor looked at (-1: none is excluded)
+        excluded = _inverses(ctx.world)[action] if self.forbid_inverse else -1
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
             if inverse is not None:
-                sampled = _sample_gradients(ctx, unit, inverse)
+                sampled = _sample_gradients(ctx, unit, inverse, excluded)
                 if sampled is None:
                     return  # the episode ended while sampling
                 best = int(np.argmax(sampled))  # lowest index on ties
@@ -150,7 +160,10 @@ class HillClimbing(ControlLaw):
             elif fast:
                 assert buffer is not None
                 for a in range(n_actions):
-                    buffer[a] = ctx.peek(a)
+                    if a == excluded:
+                        buffer[a] = np.inf  # gradient -inf: never the best move
+                    else:
+                        buffer[a] = ctx.peek(a)
                 buffer[n_actions] = ctx.observation
                 if accelerate:
                     best, best_gradient = _climb_direction(buffer, features.prototypes[unit])
@@ -161,7 +174,10 @@ class HillClimbing(ControlLaw):
             else:
                 here = features.activation(ctx.observation, unit)
                 gradients = np.array(
-                    [features.activation(ctx.peek(a), unit) - here for a in range(n_actions)]
+                    [
+                        -np.inf if a == excluded else features.activation(ctx.peek(a), unit) - here
+                        for a in range(n_actions)
+                    ]
                 )
                 best = int(np.argmax(gradients))
                 best_gradient = float(gradients[best])
@@ -183,13 +199,19 @@ def _inverses(world: World) -> tuple[int, ...]:
     return tuple(int(inv) for inv in inverse if inv is not None)
 
 
-def _sample_gradients(ctx: OptionContext, unit: int, inverse: tuple[int, ...]) -> FloatArray | None:
-    """``g_a = a_j(x_a) - a_j(x)`` for every primitive, measured by taking ``a`` and then its
-    inverse; None when the episode ended on the way (goal or step cap)."""
+def _sample_gradients(
+    ctx: OptionContext, unit: int, inverse: tuple[int, ...], excluded: int = -1
+) -> FloatArray | None:
+    """``g_a = a_j(x_a) - a_j(x)`` for every primitive but ``excluded`` (-inf), measured by
+    taking ``a`` and then its inverse; None when the episode ended on the way (goal or step
+    cap)."""
     features = ctx.features
     here = features.activation(ctx.observation, unit)
     gradients = np.empty(len(inverse))
     for a, back in enumerate(inverse):
+        if a == excluded:
+            gradients[a] = -np.inf
+            continue
         if not ctx.step(a):
             return None
         gradients[a] = features.activation(ctx.observation, unit) - here
