@@ -149,6 +149,14 @@ def _parser() -> argparse.ArgumentParser:
         "--block", type=int, default=100, help="training episodes per goal-share block"
     )
 
+    plan = sub.add_parser(
+        "plan", help="reach a new goal by planning on each run's causal map (no learning)"
+    )
+    plan.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    plan.add_argument("--goal", required=True, metavar="X,Y", help="the new goal, in metres")
+    plan.add_argument("--condition", help="which condition (default: all with options)")
+    plan.add_argument("--json", action="store_true", help="print JSON")
+
     causal = sub.add_parser(
         "map", help="a run's causal map: its size, and its picture on the world's map"
     )
@@ -228,6 +236,10 @@ def _dispatch(args: argparse.Namespace) -> int:
         from ._commands import plot_cli
 
         return plot_cli(args.target, args.out)
+    if command == "plan":
+        from ._plan_command import plan_cli
+
+        return plan_cli(args.dir, args.goal, condition=args.condition, as_json=args.json)
     if command == "map":
         from ._map_command import map_cli
 

@@ -45,6 +45,7 @@ __all__ = [
     "law_file",
     "law_key",
     "load_features",
+    "load_fitted_laws",
     "task_job",
 ]
 
@@ -318,20 +319,33 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
 
 
 def _load_laws(store: ResultsStore, job: TaskJob, options: list[Any]) -> dict[str, Any]:
+    return load_fitted_laws(
+        store, job.agent, job.feature_hash, job.feature_set, options, job.condition
+    )
+
+
+def load_fitted_laws(
+    store: ResultsStore,
+    agent: dict[str, Any],
+    feature_hash: str,
+    feature_set: int,
+    options: list[Any],
+    condition: str,
+) -> dict[str, Any]:
     """Restore every learned control law of the options from the feature set's fitted file;
     return their fit reports (from the feature set's report) by key."""
     fits: dict[str, Any] = {}
-    laws = job.agent["actions"].get("laws", [])
+    laws = agent["actions"].get("laws", [])
     learned = learned_laws(options)
     if not learned:
         return fits
-    report = read_json(store.feature_report_file(job.feature_hash, job.feature_set))
+    report = read_json(store.feature_report_file(feature_hash, feature_set))
     for index, law in learned:
         key = law_key(laws[index])
-        path = law_file(store, job.feature_hash, job.feature_set, key)
+        path = law_file(store, feature_hash, feature_set, key)
         if not path.is_file():
             raise SoptaError(
-                f"{path}: control law {laws[index]['type']!r} of condition {job.condition!r} "
+                f"{path}: control law {laws[index]['type']!r} of condition {condition!r} "
                 "was not fitted with the features of this run (the feature set was learned "
                 "without it); rerun into a new --out"
             )

@@ -1,0 +1,131 @@
+"""Planning on a causal map: a small hand-made graph with a known answer, and planned episodes
+of the real agent in the real world (``sopta plan``)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sopta import OptionTransitions
+from sopta._cli import main
+from sopta._config import load_experiment
+from sopta._experiment import run_experiment
+from sopta._planning import CausalMapPlanner
+from sopta_plugins.causal_map import TransitionCounts
+
+pytestmark = pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
+
+PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+
+
+def _map(
+    rows: list[tuple[int, int, int, int, float, float]], n_states: int = 5
+) -> TransitionCounts:
+    """rows: (state, option, next state, steps, x, y reached)."""
+    causal_map = TransitionCounts(n_states=n_states, n_options=2)
+    n = len(rows)
+    causal_map.record(
+        OptionTransitions(
+            state=np.array([r[0] for r in rows]),
+            option=np.array([r[1] for r in rows]),
+            next_state=np.array([r[2] for r in rows]),
+            steps=np.array([r[3] for r in rows]),
+            reward=np.zeros(n),
+            pose=np.array([[r[4], r[5], 0.0] for r in rows]),
+            terminated=np.zeros(n, dtype=bool),
+            truncated=np.zeros(n, dtype=bool),
+        )
+    )
+    return causal_map
+
+
+# A line of places 0 - 1 - 2 - 3 at x = 0, 1, 2, 3 and a detour 4 at x = 10 (off the way):
+# option 0 goes right (10 steps a hop), option 1 goes left; from 1, option 1 usually (3 of 4)
+# falls into the detour 4, from which option 0 leads to 2 in 100 steps.
+GRAPH = [
+    (0, 0, 1, 10, 1.0, 0.0),
+    (1, 0, 2, 10, 2.0, 0.0),
+    (2, 0, 3, 10, 3.0, 0.0),
+    (3, 1, 2, 10, 2.0, 0.0),
+    (2, 1, 1, 10, 1.0, 0.0),
+    (1, 1, 0, 10, 0.0, 0.0),
+    (1, 1, 4, 50, 10.0, 0.0),
+    (1, 1, 4, 50, 10.0, 0.0),
+    (1, 1, 4, 50, 10.0, 0.0),
+    (4, 0, 2, 100, 2.0, 0.0),
+]
+
+
+def test_the_plan_is_the_shortest_expected_path_to_the_place_nearest_the_goal() -> None:
+    planner = CausalMapPlanner(_map(GRAPH), np.array([3.2, 0.0]), radius=0.5)
+    plan = planner.plan
+    assert plan.destinations == (3,)
+    assert plan.cost[[0, 1, 2, 3]].tolist() == [30.0, 20.0, 10.0, 0.0]
+    # from 4 the only known way is option 0 to 2 (100 steps), then 10 more
+    assert plan.cost[4] == 110.0
+    assert [planner.choose(s) for s in range(4)] == [0, 0, 0, 1]  # at 3: the approach option
+    # a state the map never saw an option from knows no choice
+    assert np.isinf(CausalMapPlanner(_map(GRAPH[:1]), np.array([1.0, 0.0]), 0.5).plan.cost[4])
+
+
+def test_the_plan_pays_for_uncertain_outcomes() -> None:
+    """Towards 0, option 1 from 1 reaches 0 only once in 4 (10 steps) and falls into the
+    detour 4 otherwise (50 steps), from which the way back is 4 -> 2 -> 1 (100 + 10 steps):
+
+        C(1) = (10 + 3 * 50) / 4 + 3/4 C(4),  C(4) = 100 + C(2),  C(2) = 10 + C(1)
+
+    so C(4) = 600, C(1) = 490, C(2) = 500 and C(3) = 510."""
+    planner = CausalMapPlanner(_map(GRAPH), np.array([0.0, 0.0]), radius=0.5)
+    assert planner.plan.destinations == (0,)
+    assert planner.choose(1) == 1
+    np.testing.assert_allclose(planner.plan.cost, [0.0, 490.0, 500.0, 510.0, 600.0], atol=1e-6)
+    offered = np.array([True, False])
+    assert planner.choose(1, offered) == 0  # only what the state offers
+
+
+def test_without_a_place_within_the_radius_the_nearest_is_the_destination() -> None:
+    planner = CausalMapPlanner(_map(GRAPH), np.array([8.0, 0.0]), radius=0.5)
+    assert planner.plan.destinations == (4,)  # 2 m away; state 3 is 5 m away
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("plan") / "out"
+    overrides = [
+        "runs=2",
+        "episodes=15",
+        "agent.explorer.steps=5000",
+        "agent.explorer.restart_every=250",
+        "agent.actions.block_self_loops=true",
+        "runner.workers=1",
+        "conditions.primitive.agent.actions={type: primitive}",
+    ]
+    run_experiment(load_experiment(PAPER, overrides), out, quiet=True)
+    return out
+
+
+def test_sopta_plan_runs_a_planned_episode_per_run_in_the_real_world(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["plan", str(trained), "--goal", "5,5", "--json"]) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["goal"] == [5.0, 5.0] and set(report["conditions"]) == {"options"}
+    entry = report["conditions"]["options"]
+    assert [r["run"] for r in entry["runs"]] == [0, 1]
+    for run in entry["runs"]:
+        assert run["decisions"] >= 1 and 1 <= run["steps"] <= 2000
+        assert run["reached_goal"] == (run["steps"] < 2000 and not run["stuck"])
+        assert run["destinations"]
+    share = sum(r["reached_goal"] for r in entry["runs"]) / 2
+    assert entry["pooled"]["reached_goal"] == share
+    assert main(["plan", str(trained), "--goal", "5,5"]) == 0
+    text = capsys.readouterr().out
+    assert f"planning to (5, 5) reached the goal in {int(2 * share)} of 2 runs" in text
+
+
+def test_sopta_plan_refuses_a_goal_outside_the_free_space(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["plan", str(trained), "--goal", "1,1"]) == 2
+    assert "goal" in capsys.readouterr().err
+    assert main(["plan", str(trained), "--goal", "nine,5"]) == 2
+    assert "expected X,Y" in capsys.readouterr().err
