@@ -129,3 +129,40 @@ def test_sopta_plan_refuses_a_goal_outside_the_free_space(trained: Path, capsys)
     assert "goal" in capsys.readouterr().err
     assert main(["plan", str(trained), "--goal", "nine,5"]) == 2
     assert "expected X,Y" in capsys.readouterr().err
+
+
+def test_greedy_episodes_during_training_change_no_training_number(tmp_path: Path) -> None:
+    """evaluation.greedy_every adds greedy episodes between training episodes: the training
+    logs are those of the experiment without them, and the curve says when the greedy policy
+    first reached the goal."""
+    small = [
+        "runs=1",
+        "episodes=12",
+        "agent.explorer.steps=3000",
+        "agent.world.max_steps=300",
+        "runner.workers=1",
+    ]
+    plain = run_experiment(load_experiment(PAPER, small), tmp_path / "plain", quiet=True)
+    curved = run_experiment(
+        load_experiment(PAPER, [*small, "evaluation.greedy_every=4"]),
+        tmp_path / "curve",
+        quiet=True,
+    )
+    for condition in ("primitive", "options"):
+        assert (
+            plain["conditions"][condition]["final_returns"]
+            == (curved["conditions"][condition]["final_returns"])
+        )
+        log = f"conditions/{condition}/run-0/episodes.csv"
+        rows = [(tmp_path / d / log).read_text().splitlines() for d in ("plain", "curve")]
+        strip = [[",".join(r.split(",")[:6]) for r in rows_] for rows_ in rows]  # no wall_s
+        assert strip[0] == strip[1]
+        result = json.loads(
+            (tmp_path / "curve" / log.replace("episodes.csv", "result.json")).read_text()
+        )
+        curve = result["greedy_curve"]
+        assert curve["every"] == 4 and [p["episodes"] for p in curve["points"]] == [4, 8, 12]
+        first = next((p["episodes"] for p in curve["points"] if p["reached_goal"]), None)
+        assert curve["first_goal_episode"] == first
+        during = curved["conditions"][condition]["greedy_during_training"]
+        assert during["every"] == 4 and during["runs_reaching_goal"] == float(first is not None)

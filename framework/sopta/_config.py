@@ -58,6 +58,13 @@ class EvaluationConfig(_Strict):
     greedy: bool = Field(
         True, description="after training, run one greedy episode and record its trajectory"
     )
+    greedy_every: int | None = Field(
+        None,
+        gt=0,
+        description="also run a greedy episode after every this many training episodes (it "
+        "learns nothing and changes no training number) and report when the greedy policy "
+        "first reached the goal; null: only after training",
+    )
 
 
 @dataclass(frozen=True)

@@ -213,6 +213,7 @@ def _run_locked(
                     episodes=config.episodes,
                     final_window=config.evaluation.final_window,
                     greedy=config.evaluation.greedy,
+                    greedy_every=config.evaluation.greedy_every,
                     feature_set=feature_set_of(run, config.runs, config.feature_sets),
                     agent=agent,
                     config_dir=config_dir,

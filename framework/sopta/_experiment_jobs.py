@@ -127,6 +127,8 @@ class TaskJob:
     #: names this try's attempt directory; committed by the driver
     attempt: str = ""
     inputs: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: a greedy episode after every this many training episodes (None: only at the end)
+    greedy_every: int | None = None
 
     @property
     def label(self) -> str:
@@ -264,11 +266,13 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     rng = np.random.default_rng(seeds["world"])
     returns = []
     files: dict[str, str] = {}
+    curve = _GreedyCurve(job.greedy_every, seeds["evaluation"], start)
     with EpisodeLog(run_dir / "episodes.csv") as log:
         for episode in range(job.episodes):
             record = run_episode(agent, rng, episode=episode)
             returns.append(record.ret)
             log.append(record.row())
+            curve.after(episode + 1, agent)
     files["episodes.csv"] = log.sha256
     greedy: dict[str, Any] | None = None
     if job.greedy:
@@ -309,6 +313,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         "final_return": float(np.mean(window)),
         "greedy": greedy,
         "control_law_fits": fits,
+        "greedy_curve": curve.as_dict(),
         "wall_s": time.perf_counter() - start,
         "episodes_rows": log.rows,
         "files": files,
@@ -316,6 +321,46 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     if not job.attempt:
         store.commit_run(job.condition, job.run, attempt, result)
     return result
+
+
+class _GreedyCurve:
+    """Greedy episodes during training: after every ``every`` training episodes one episode
+    of the greedy policy, from a generator of its own per evaluation (so it changes no
+    training number: it learns nothing, records nothing in the causal map, and the training
+    episodes re-seed the world at their own reset); when it first reached the goal, in
+    training episodes and wall-clock seconds since the task job started."""
+
+    def __init__(self, every: int | None, seed: int, start: float) -> None:
+        self.every, self.seed, self.start = every, seed, start
+        self.points: list[dict[str, Any]] = []
+        self.first_episode: int | None = None
+        self.first_wall_s: float | None = None
+
+    def after(self, episodes: int, agent: Any) -> None:
+        if self.every is None or episodes % self.every:
+            return
+        record = run_episode(agent, np.random.default_rng([self.seed, episodes]), learn=False)
+        self.points.append(
+            {
+                "episodes": episodes,
+                "reached_goal": record.reached_goal,
+                "decisions": record.decisions,
+                "steps": record.steps,
+            }
+        )
+        if record.reached_goal and self.first_episode is None:
+            self.first_episode = episodes
+            self.first_wall_s = time.perf_counter() - self.start
+
+    def as_dict(self) -> dict[str, Any] | None:
+        if self.every is None:
+            return None
+        return {
+            "every": self.every,
+            "points": self.points,
+            "first_goal_episode": self.first_episode,
+            "first_goal_wall_s": self.first_wall_s,
+        }
 
 
 def _load_laws(store: ResultsStore, job: TaskJob, options: list[Any]) -> dict[str, Any]:

@@ -49,6 +49,7 @@ def _run_record(store: ResultsStore, condition: str, run: int, final_window: int
         "peeks": float(log["peeks"].mean()) if episodes else 0.0,
         "final_return": float(log["ret"][-final_window:].mean()),
         "final_goal_share": float(log["reached_goal"][-final_window:].mean()),
+        "greedy_curve": result.get("greedy_curve"),
         "greedy": result.get("greedy"),
     }
 
@@ -78,6 +79,28 @@ def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             else None,
             "steps_to_goal": float(np.median([g["steps"] for g in reached])) if reached else None,
         },
+        **_curve_summary([r["greedy_curve"] for r in records if r.get("greedy_curve")]),
+    }
+
+
+def _curve_summary(curves: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """With ``evaluation.greedy_every``: the share of runs whose greedy policy reached the goal
+    during training, and the median training episodes and wall seconds until it first did
+    (over those runs)."""
+    if not curves:
+        return {}
+    firsts = [c for c in curves if c["first_goal_episode"] is not None]
+    return {
+        "greedy_during_training": {
+            "every": curves[0]["every"],
+            "runs_reaching_goal": len(firsts) / len(curves),
+            "first_goal_episode": float(np.median([c["first_goal_episode"] for c in firsts]))
+            if firsts
+            else None,
+            "first_goal_wall_s": float(np.median([c["first_goal_wall_s"] for c in firsts]))
+            if firsts
+            else None,
+        }
     }
 
 
@@ -115,4 +138,11 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
         )
     if cond.get("peeks_per_episode"):
         text += f"; {cond['peeks_per_episode']:.0f} peeks/episode"
+    during = cond.get("greedy_during_training")
+    if during is not None and during["first_goal_episode"] is not None:
+        text += (
+            f"; greedy first reaches it after a median {during['first_goal_episode']:.0f} "
+            f"episodes ({during['first_goal_wall_s']:.1f} s) in "
+            f"{100 * during['runs_reaching_goal']:.0f}% of runs"
+        )
     return text
