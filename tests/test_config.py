@@ -253,3 +253,16 @@ def test_core_sections_refuse_non_finite_values(tmp_path: Path) -> None:
     assert issubclass(EvaluationConfig, sopta.ConfigModel)
     with pytest.raises(ValidationError, match="valid integer"):
         EvaluationConfig(final_window=True)  # type: ignore[arg-type]
+
+
+def test_a_condition_set_to_null_is_left_out(tmp_path: Path) -> None:
+    base = tmp_path / "base.yaml"
+    base.write_text(
+        "agent:\n  world: {type: laser_maze}\n  explorer: {type: random_walk}\n"
+        "  feature_learner: {type: gng}\n  actions: {type: options}\n"
+        "  learner: {type: sarsa_lambda}\n"
+        "conditions:\n  primitive: {agent.actions: {type: primitive}}\n  options: {}\n"
+    )
+    child = tmp_path / "child.yaml"
+    child.write_text("extends: base.yaml\nconditions:\n  primitive: null\n  fast: {}\n")
+    assert list(load_experiment(child).conditions) == ["options", "fast"]

@@ -8,7 +8,8 @@ paths. Every error points at the file, line and dotted path that caused it.
 
 Merge rule (files, conditions, overrides alike): mappings merge key by key, anything else is
 replaced, and a mapping whose ``type`` changes is replaced whole (switching ``gng`` to ``som``
-drops the GNG-only keys instead of refusing them as unknown).
+drops the GNG-only keys instead of refusing them as unknown). A condition set to null is left
+out (one inherited through ``extends:``, say).
 """
 
 from __future__ import annotations
@@ -534,6 +535,12 @@ def resolve(
         else:
             registry = get_registry()
     models = build_models(registry)
+    if isinstance(data.get("conditions"), dict):
+        # a condition set to null is left out (one inherited through extends:, say)
+        data = {
+            **data,
+            "conditions": {k: v for k, v in data["conditions"].items() if v is not None},
+        }
     _check_types(data, registry, sources, origin)
     config = _validate(models.experiment, data, sources, origin)
     if config.name is None:
