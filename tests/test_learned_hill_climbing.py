@@ -552,3 +552,21 @@ def test_the_value_model_is_fitted_q_iteration_with_a_known_answer() -> None:
         )
     # held out: Q^K - (r + gamma V^K) = gamma (V^(K-1) - V^K) = -0.5 gamma^(K+1) everywhere
     assert report["bellman_rmse"] == pytest.approx(0.5 * gamma ** (iterations + 1), abs=1e-9)
+
+
+def test_forbid_inverse_keeps_the_learned_climb_from_undoing_trajectory_following() -> None:
+    """From x = 4 the learned climb goes back to unit 1's prototype at x = 3; bound to 'ahead'
+    with forbid_inverse it may not take 'back'."""
+    world = NoPeekWorld(length=10)
+    features = two_units(world)
+    free = fitted_law(world, features)
+    forbidding = fitted_law(world, features, forbid_inverse=True)
+    ctx = context(world, features, 4.0)
+    free.run(ctx, AHEAD)
+    assert world.pose[0] == 3.0
+    ctx = context(world, features, 4.0)
+    forbidding.run(ctx, AHEAD)
+    assert world.pose[0] == 4.0 and ctx.steps == 0
+    ctx = context(world, features, 4.0)
+    forbidding.run(ctx, BACK)  # bound to 'back', the inverse is 'ahead': back is allowed
+    assert world.pose[0] == 3.0

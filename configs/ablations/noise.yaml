@@ -4,11 +4,11 @@
 # sensation by a ridge model fitted on the exploration walk: no peek) -- at laser noise_std
 # 0, 0.02 and 0.05 m. See docs/learning.md, "Hill-climbing modes".
 #
-# For now this extends paper.yaml's agent. TO SWITCH to sopta's agent (configs/sopta.yaml,
-# issue 9) change only the `extends:` line; if sopta.yaml's options use a trajectory-following
-# or hill-climbing law with other parameters than the defaults, restate them in the two
-# anchors below (&tf, &hc), which every condition shares.
-extends: ../paper.yaml
+# Over sopta's agent (configs/sopta.yaml), whose hill climbing never takes the inverse of the
+# option's primitive (forbid_inverse): every mode below keeps that, so that the three differ
+# only in how the gradients are measured. configs/ablations/noise_paper.yaml is the same over
+# the paper's agent.
+extends: ../sopta.yaml
 name: noise
 conditions:
   # `options` (inherited): lookahead hill climbing at noise 0. `primitive` (inherited) is
@@ -16,16 +16,16 @@ conditions:
   sampled:
     agent.actions.laws:
       - &tf {type: trajectory_following}
-      - {type: hill_climbing, mode: sampled}
+      - {type: hill_climbing, mode: sampled, forbid_inverse: true}
   learned:
     agent.actions.laws:
       - *tf
-      - &learned {type: learned_hill_climbing}
+      - &learned {type: learned_hill_climbing, forbid_inverse: true}
   lookahead_n02:
     agent.world.laser.noise_std: 0.02
   sampled_n02:
     agent.world.laser.noise_std: 0.02
-    agent.actions.laws: [*tf, {type: hill_climbing, mode: sampled}]
+    agent.actions.laws: [*tf, {type: hill_climbing, mode: sampled, forbid_inverse: true}]
   learned_n02:
     agent.world.laser.noise_std: 0.02
     agent.actions.laws: [*tf, *learned]
@@ -33,7 +33,7 @@ conditions:
     agent.world.laser.noise_std: 0.05
   sampled_n05:
     agent.world.laser.noise_std: 0.05
-    agent.actions.laws: [*tf, {type: hill_climbing, mode: sampled}]
+    agent.actions.laws: [*tf, {type: hill_climbing, mode: sampled, forbid_inverse: true}]
   learned_n05:
     agent.world.laser.noise_std: 0.05
     agent.actions.laws: [*tf, *learned]

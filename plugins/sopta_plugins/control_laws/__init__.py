@@ -134,6 +134,11 @@ class LearnedHillClimbingConfig(ComponentConfig):
         "primitive and stop (undo), or step back and try the next-best predicted primitive "
         "(retry)",
     )
+    forbid_inverse: bool = Field(
+        False,
+        description="never take the inverse of the option's primitive (as hill_climbing's "
+        "forbid_inverse), so the climb cannot undo what trajectory following did",
+    )
     accelerate: bool = Field(
         True, description="numba prediction kernel (true) or the numpy reference (false)"
     )
@@ -174,6 +179,7 @@ def build_learned_hill_climbing(
         accelerate=config.accelerate,
         gamma=config.model.gamma,
         iterations=config.model.iterations,
+        forbid_inverse=config.forbid_inverse,
     )
 
 

@@ -71,6 +71,7 @@ class LearnedHillClimbing(LearnedControlLaw):
         accelerate: bool = True,
         gamma: float = 0.9,
         iterations: int = 10,
+        forbid_inverse: bool = False,
     ) -> None:
         if target not in ("current_winner", "start_winner"):
             raise ValueError(f"unknown target {target!r}")
@@ -85,6 +86,8 @@ class LearnedHillClimbing(LearnedControlLaw):
         self.tolerance = float(tolerance)
         self.target = target
         self.on_drop = on_drop
+        #: never take the inverse of the option's primitive (as hill_climbing's forbid_inverse)
+        self.forbid_inverse = bool(forbid_inverse)
         self._blocked = np.zeros(0, dtype=bool)
 
     # -- learning ------------------------------------------------------------------------------
@@ -124,12 +127,15 @@ class LearnedHillClimbing(LearnedControlLaw):
         follow_winner = self.target == "current_winner"
         unit = ctx.winner
         threshold = self.tolerance
+        excluded = _inverse_of(ctx, action) if self.forbid_inverse else -1
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
             x = ctx.observation
             gains = predictor.gains(x, unit, prototypes)
             gains[blocked] = -np.inf
+            if excluded >= 0:
+                gains[excluded] = -np.inf
             best = int(np.argmax(gains))  # lowest index on ties
             if not gains[best] > threshold:
                 return
@@ -153,3 +159,13 @@ class LearnedHillClimbing(LearnedControlLaw):
             if self.on_drop == "undo":
                 return
             blocked[best] = True  # retry: the next-best predicted primitive, from here
+
+
+def _inverse_of(ctx: OptionContext, action: int) -> int:
+    inverse = ctx.world.inverse_action(action)
+    if inverse is None:
+        raise SoptaError(
+            f"{_NAME}: forbid_inverse needs the inverse of primitive {action} "
+            "(World.inverse_action), and the world gives none"
+        )
+    return int(inverse)
