@@ -24,11 +24,12 @@ def _bash_blocks(text: str) -> list[str]:
 
 def test_readme_has_install_test_and_main_job_commands_and_ci_runs_them() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
-    install, test, main_job = _bash_blocks(readme)
+    install, test, main_job, sopta_example = _bash_blocks(readme)
     ci = (ROOT / ".ci" / "run").read_text(encoding="utf-8").splitlines()
     assert install in ci and test in ci
     assert ci.index(install) < ci.index(test)
     assert main_job == ".venv/bin/sopta run configs/paper.yaml"
+    assert sopta_example == ".venv/bin/sopta run configs/sopta.yaml"
 
 
 def test_docs_links_in_readme_exist() -> None:

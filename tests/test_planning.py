@@ -59,13 +59,14 @@ GRAPH = [
 ]
 
 
-def test_the_plan_is_the_shortest_expected_path_to_the_place_nearest_the_goal() -> None:
+def test_the_plan_is_the_shortest_expected_path_to_where_the_goal_is_reached() -> None:
     planner = CausalMapPlanner(_map(GRAPH), np.array([3.2, 0.0]), radius=0.5)
     plan = planner.plan
     assert plan.destinations == (3,)
     assert plan.cost[[0, 1, 2, 3]].tolist() == [30.0, 20.0, 10.0, 0.0]
-    # from 4 the only known way is option 0 to 2 (100 steps), then 10 more
-    assert plan.cost[4] == 110.0
+    # from 4 the only known way is option 0 to 2 (100 steps), and that path, from x = 10 to
+    # x = 2, passes the goal at x = 3.2 on the way: the goal is reached during it
+    assert plan.cost[4] == 100.0
     assert [planner.choose(s) for s in range(4)] == [0, 0, 0, 1]  # at 3: the approach option
     # a state the map never saw an option from knows no choice
     assert np.isinf(CausalMapPlanner(_map(GRAPH[:1]), np.array([1.0, 0.0]), 0.5).plan.cost[4])
@@ -86,9 +87,22 @@ def test_the_plan_pays_for_uncertain_outcomes() -> None:
     assert planner.choose(1, offered) == 0  # only what the state offers
 
 
-def test_without_a_place_within_the_radius_the_nearest_is_the_destination() -> None:
+def test_a_goal_on_the_way_of_an_execution_is_reached_during_it() -> None:
+    """(8, 0) is no state's place, but the detour 1 -> 4 (x = 1 to x = 10) passes it:
+
+        C(1) = (10 + 3 * 50) / 4 + 1/4 C(0),  C(0) = 10 + C(1)   =>   C(1) = 170 / 3
+
+    and 4 -> 2 (x = 10 to x = 2) passes it too."""
     planner = CausalMapPlanner(_map(GRAPH), np.array([8.0, 0.0]), radius=0.5)
-    assert planner.plan.destinations == (4,)  # 2 m away; state 3 is 5 m away
+    assert planner.plan.destinations == ()
+    c1 = 170.0 / 3.0
+    np.testing.assert_allclose(planner.plan.cost, [10 + c1, c1, 10 + c1, 20 + c1, 100.0], atol=1e-6)
+    assert planner.choose(1) == 1
+
+
+def test_without_a_way_to_the_goal_the_nearest_place_is_the_destination() -> None:
+    planner = CausalMapPlanner(_map(GRAPH), np.array([8.0, 3.0]), radius=0.5)
+    assert planner.plan.destinations == (4,)  # 3.6 m away; state 3 is 5.8 m away
 
 
 @pytest.fixture(scope="module")

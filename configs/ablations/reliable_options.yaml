@@ -41,3 +41,69 @@ conditions:
     agent.learner.gamma: 0.999
     agent.learner.alpha_decay: 0.995
     agent.learner.alpha_min: 0.05
+  # the combination less one change at a time
+  combined_without_forbid_inverse:
+    agent.actions.block_self_loops: true
+    agent.actions.max_repeats: 3
+    agent.learner.gamma: 0.999
+    agent.learner.alpha_decay: 0.995
+    agent.learner.alpha_min: 0.05
+  combined_without_max_repeats:
+    agent.actions.block_self_loops: true
+    agent.actions.laws: [{type: trajectory_following}, {type: hill_climbing, forbid_inverse: true}]
+    agent.learner.gamma: 0.999
+    agent.learner.alpha_decay: 0.995
+    agent.learner.alpha_min: 0.05
+  combined_without_alpha_decay:
+    agent.actions.block_self_loops: true
+    agent.actions.max_repeats: 3
+    agent.actions.laws: [{type: trajectory_following}, {type: hill_climbing, forbid_inverse: true}]
+    agent.learner.gamma: 0.999
+  combined_without_blocking:
+    agent.actions.max_repeats: 3
+    agent.actions.laws: [{type: trajectory_following}, {type: hill_climbing, forbid_inverse: true}]
+    agent.learner.gamma: 0.999
+    agent.learner.alpha_decay: 0.995
+    agent.learner.alpha_min: 0.05
+  combined_gamma_1:
+    agent.actions.block_self_loops: true
+    agent.actions.max_repeats: 3
+    agent.actions.laws: [{type: trajectory_following}, {type: hill_climbing, forbid_inverse: true}]
+    agent.learner.alpha_decay: 0.995
+    agent.learner.alpha_min: 0.05
+  # the paper's trade-off: fewer units, fewer (and longer) high-level actions
+  combined_gng20: &combined_small
+    agent.actions.block_self_loops: true
+    agent.actions.max_repeats: 3
+    agent.actions.laws: [{type: trajectory_following}, {type: hill_climbing, forbid_inverse: true}]
+    agent.learner.gamma: 0.999
+    agent.learner.alpha_decay: 0.995
+    agent.learner.alpha_min: 0.05
+    agent.feature_learner.max_nodes: 20
+  combined_gng30:
+    <<: *combined_small
+    agent.feature_learner.max_nodes: 30
+  # single changes over blocked_discounted that did not help
+  blocked_discounted_max_repeats_2:
+    agent.actions.block_self_loops: true
+    agent.actions.max_repeats: 2
+    agent.learner.gamma: 0.999
+  blocked_discounted_max_repeats_4:
+    agent.actions.block_self_loops: true
+    agent.actions.max_repeats: 4
+    agent.learner.gamma: 0.999
+  blocked_discounted_lambda_097:
+    agent.actions.block_self_loops: true
+    agent.learner.gamma: 0.999
+    agent.learner.lam: 0.97
+  blocked_discounted_lambda_1:
+    agent.actions.block_self_loops: true
+    agent.learner.gamma: 0.999
+    agent.learner.lam: 1.0
+  blocked_gamma_0995:
+    agent.actions.block_self_loops: true
+    agent.learner.gamma: 0.995
+  blocked_discounted_gng20:
+    agent.actions.block_self_loops: true
+    agent.learner.gamma: 0.999
+    agent.feature_learner.max_nodes: 20

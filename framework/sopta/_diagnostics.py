@@ -149,6 +149,7 @@ class OptionStatistics:
     Attributes:
         executions: option executions that ended in a distinctive state (not at the goal, not
             cut by the step cap).
+        transitions: distinct (state, option) -> next state seen.
         self_loop_share: share of them that ended in the state they started from.
         top_outcome_share: share of them whose next state was the most frequent next state of
             their (state, option) pair: 1 when every option is deterministic at the level of
@@ -161,6 +162,7 @@ class OptionStatistics:
     """
 
     executions: int
+    transitions: int
     self_loop_share: float | None
     top_outcome_share: float | None
     position_std_median: float | None
@@ -170,7 +172,7 @@ class OptionStatistics:
 
 
 def option_statistics(causal_map: CausalMap, *, min_count: int = 5) -> OptionStatistics:
-    executions = loops = top = 0
+    executions = loops = top = transitions = 0
     pairs: list[dict[str, Any]] = []
     for s in range(causal_map.n_states):
         for o in range(causal_map.n_options):
@@ -179,6 +181,7 @@ def option_statistics(causal_map: CausalMap, *, min_count: int = 5) -> OptionSta
             if n == 0:
                 continue
             executions += n
+            transitions += len(outcome.next_state)
             top += int(outcome.count[0])
             loops += int(outcome.count[outcome.next_state == s].sum())
             pairs.append(
@@ -207,6 +210,7 @@ def option_statistics(causal_map: CausalMap, *, min_count: int = 5) -> OptionSta
     spread = [d for d in states if d["count"] >= min_count]
     return OptionStatistics(
         executions=executions,
+        transitions=transitions,
         self_loop_share=loops / executions if executions else None,
         top_outcome_share=top / executions if executions else None,
         position_std_median=float(np.median([d["position_std"] for d in spread]))

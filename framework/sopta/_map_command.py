@@ -16,6 +16,7 @@ from typing import Any
 from ._agent import build_world
 from ._causal_map import CausalMap
 from ._config import build_models
+from ._diagnostics import option_statistics
 from ._errors import SoptaError
 from ._inspect import load_causal_map
 from ._option_graph import plot_option_graph
@@ -28,31 +29,34 @@ __all__ = ["map_cli", "map_size"]
 
 def map_size(causal_map: CausalMap, *, min_tries: int = 2) -> dict[str, Any]:
     """States, distinct transitions, executions, and how deterministic the map is."""
-    states: set[int] = set()
-    transitions = pairs = deterministic = executions = top = 0
-    for s in range(causal_map.n_states):
-        for o in range(causal_map.n_options):
-            outcome = causal_map.outcomes(s, o)
-            n = int(outcome.count.sum())
-            if n == 0:
-                continue
-            states.add(s)
-            states.update(int(v) for v in outcome.next_state)
-            transitions += len(outcome.next_state)
-            executions += n
-            top += int(outcome.count[0])
-            if n >= min_tries:
-                pairs += 1
-                deterministic += len(outcome.next_state) == 1
+    stats = option_statistics(causal_map, min_count=1)
+    states = {p["state"] for p in stats.pairs} | {s["state"] for s in stats.states}
+    tried = [p for p in stats.pairs if p["executions"] >= min_tries]
     return {
         "states": len(states),
-        "transitions": transitions,
-        "executions": executions,
-        "pairs_tried": pairs,
-        "deterministic_share": deterministic / pairs if pairs else None,
-        "top_outcome_share": top / executions if executions else None,
+        "transitions": stats.transitions,
+        "executions": stats.executions,
+        "pairs_tried": len(tried),
+        "deterministic_share": sum(p["top_share"] == 1.0 for p in tried) / len(tried)
+        if tried
+        else None,
+        "top_outcome_share": stats.top_outcome_share,
         "min_tries": min_tries,
     }
+
+
+def conditions_with_options(
+    resolved: dict[str, Any], condition: str | None, root: Path
+) -> list[str]:
+    """The named condition, or every condition with high-level actions."""
+    if condition is not None:
+        if condition not in resolved:
+            raise SoptaError(f"{root}: no condition {condition!r}; it has {', '.join(resolved)}")
+        return [condition]
+    chosen = [n for n, a in resolved.items() if a["actions"]["type"] != "primitive"]
+    if not chosen:
+        raise SoptaError(f"{root}: no condition with high-level actions (name one)")
+    return chosen
 
 
 def map_cli(
@@ -69,13 +73,7 @@ def map_cli(
     meta = read_json(store.experiment_file)
     registry = get_registry(meta["config"].get("plugins"))
     resolved = meta["config"]["conditions_resolved"]
-    if condition is not None and condition not in resolved:
-        raise SoptaError(f"{directory}: no condition {condition!r}; it has {', '.join(resolved)}")
-    chosen = (
-        [condition]
-        if condition is not None
-        else [n for n, a in resolved.items() if a["actions"]["type"] != "primitive"]
-    )
+    chosen = conditions_with_options(resolved, condition, directory)
     models = build_models(registry)
     config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
     report: dict[str, Any] = {"experiment": meta["experiment"], "run": run, "conditions": {}}

@@ -114,7 +114,7 @@ def plot_option_graph(
         steps = [positions[s] for s in route if s in positions]
         if len(steps) > 1:
             line = np.array(steps)
-            ax.plot(line[:, 0], line[:, 1], color="#d4a017", linewidth=3.0, alpha=0.7, zorder=2)
+            ax.plot(line[:, 0], line[:, 1], color="#d4a017", linewidth=3.0, alpha=0.9, zorder=6)
     handles = [
         Line2D([0], [0], color=_OPTION_COLOURS[o % len(_OPTION_COLOURS)], label=name)
         for o, name in enumerate(option_names)

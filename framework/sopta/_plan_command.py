@@ -20,6 +20,7 @@ from ._config import build_models
 from ._errors import SoptaError
 from ._experiment_jobs import feature_hash, load_features, load_fitted_laws
 from ._inspect import load_causal_map
+from ._map_command import conditions_with_options
 from ._options import OptionContext, RepeatLimit, SelfLoopBlocker
 from ._planning import CausalMapPlanner
 from ._registry import Registry, get_registry
@@ -116,15 +117,7 @@ def plan_store(
     meta = read_json(store.experiment_file)
     registry = registry or get_registry(meta["config"].get("plugins"))
     resolved = meta["config"]["conditions_resolved"]
-    if condition is not None and condition not in resolved:
-        raise SoptaError(f"{store.root}: no condition {condition!r}; it has {', '.join(resolved)}")
-    chosen = (
-        [condition]
-        if condition is not None
-        else [n for n, a in resolved.items() if a["actions"]["type"] != "primitive"]
-    )
-    if not chosen:
-        raise SoptaError(f"{store.root}: no condition with high-level actions to plan with")
+    chosen = conditions_with_options(resolved, condition, store.root)
     config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
     report: dict[str, Any] = {
         "experiment": meta["experiment"],
