@@ -68,6 +68,10 @@ def unpicklable_result_job(item: int) -> object:
     return lambda: item
 
 
+def dying_job_of_a_broken_pool(item: int) -> int:
+    os._exit(3)  # every job's worker vanishes: job 0, the only one submitted, breaks the pool
+
+
 def slow_job(item: int) -> int:
     time.sleep(0.5)
     return item
@@ -206,6 +210,49 @@ def test_pool_error_cancels_pending_jobs(tmp_path: Path) -> None:
 def test_pool_reports_a_dead_worker(pool: LocalRunner) -> None:
     with pytest.raises(sopta.SoptaError, match="worker process died unexpectedly"):
         collect(pool, dying_job, [0, 1, 2])
+
+
+def test_a_worker_dying_while_jobs_are_submitted_is_reported_as_such(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Python 3.11's pool can fail a submit with OSError('handle is closed') when its manager
+    thread found a dead worker a moment before (it marks the pool broken and closes the pipe
+    that submit writes to, without submit's lock): that is a dead worker, not an internal
+    error. The race is reproduced by making submit fail the way it does in it."""
+    from concurrent.futures import ProcessPoolExecutor
+
+    real_submit = ProcessPoolExecutor.submit
+    calls = []
+
+    def racing_submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def]
+        calls.append(1)
+        if len(calls) == 2:  # job 0's worker has died (below) and the pool is broken
+            deadline = time.monotonic() + 30.0
+            while not self._broken and time.monotonic() < deadline:
+                time.sleep(0.01)
+            raise OSError("handle is closed")
+        return real_submit(self, fn, *args, **kwargs)
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", racing_submit)
+    with LocalRunner(workers=2) as runner:
+        # the job submitted before the pool broke is named, as when no submit races
+        with pytest.raises(sopta.SoptaError, match="job 0 of 3.*: a worker process died"):
+            collect(runner, dying_job_of_a_broken_pool, [0, 1, 2])
+        assert runner._pool is None
+
+
+def test_an_oserror_of_a_healthy_pool_is_not_called_a_dead_worker(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    from concurrent.futures import ProcessPoolExecutor
+
+    def failing_submit(self, fn, /, *args, **kwargs):  # type: ignore[no-untyped-def]
+        raise OSError("no space left on device")
+
+    monkeypatch.setattr(ProcessPoolExecutor, "submit", failing_submit)
+    with LocalRunner(workers=2) as runner:
+        with pytest.raises(OSError, match="no space left"):
+            collect(runner, pid_job, [0, 1])
 
 
 def test_pool_refuses_what_cannot_be_pickled(pool: LocalRunner) -> None:

@@ -277,7 +277,17 @@ class LocalRunner(sopta.Runner):
                     try:
                         futures[pool.submit(sopta.jobs.run_job, fn, item)] = index
                     except BrokenProcessPool:  # a job already submitted killed its worker
-                        raise sopta.SoptaError(f"while submitting jobs: {_WORKER_DIED}") from None
+                        break
+                    except OSError:
+                        # Python 3.11 race: the pool's manager thread, finding a dead worker,
+                        # marks the pool broken and closes its wakeup pipe without the lock
+                        # that submit holds, so submit can write to the closed pipe
+                        if not getattr(pool, "_broken", False):
+                            raise
+                        break
+            if not futures:
+                raise sopta.SoptaError(f"while submitting jobs: {_WORKER_DIED}")
+            # the jobs submitted before the pool broke fail with it: the wait below names them
             pending = set(futures)
             while pending:
                 done, pending = wait(pending, return_when=FIRST_COMPLETED)
