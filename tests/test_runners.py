@@ -236,7 +236,7 @@ def test_a_worker_dying_while_jobs_are_submitted_is_reported_as_such(
     monkeypatch.setattr(ProcessPoolExecutor, "submit", racing_submit)
     with LocalRunner(workers=2) as runner:
         # the job submitted before the pool broke is named, as when no submit races
-        with pytest.raises(sopta.SoptaError, match="job 0 of 3.*: a worker process died"):
+        with pytest.raises(sopta.SoptaError, match=r"job 0 of 3.*: a worker process died"):
             collect(runner, dying_job_of_a_broken_pool, [0, 1, 2])
         assert runner._pool is None
 
