@@ -68,10 +68,6 @@ def unpicklable_result_job(item: int) -> object:
     return lambda: item
 
 
-def dying_job_of_a_broken_pool(item: int) -> int:
-    os._exit(3)  # every job's worker vanishes: job 0, the only one submitted, breaks the pool
-
-
 def slow_job(item: int) -> int:
     time.sleep(0.5)
     return item
@@ -235,9 +231,10 @@ def test_a_worker_dying_while_jobs_are_submitted_is_reported_as_such(
 
     monkeypatch.setattr(ProcessPoolExecutor, "submit", racing_submit)
     with LocalRunner(workers=2) as runner:
-        # the job submitted before the pool broke is named, as when no submit races
+        # job 0 (item 1: its worker dies) was submitted before the pool broke: it is named,
+        # as when no submit races
         with pytest.raises(sopta.SoptaError, match=r"job 0 of 3.*: a worker process died"):
-            collect(runner, dying_job_of_a_broken_pool, [0, 1, 2])
+            collect(runner, dying_job, [1, 0, 2])
         assert runner._pool is None
 
 

@@ -276,13 +276,11 @@ class LocalRunner(sopta.Runner):
                 for index, item in enumerate(items):
                     try:
                         futures[pool.submit(sopta.jobs.run_job, fn, item)] = index
-                    except BrokenProcessPool:  # a job already submitted killed its worker
-                        break
-                    except OSError:
-                        # Python 3.11 race: the pool's manager thread, finding a dead worker,
-                        # marks the pool broken and closes its wakeup pipe without the lock
-                        # that submit holds, so submit can write to the closed pipe
-                        if not getattr(pool, "_broken", False):
+                    except (BrokenProcessPool, OSError) as exc:
+                        # a job already submitted killed its worker; on Python 3.11 submit can
+                        # also fail with OSError then: the pool's manager thread marks the pool
+                        # broken and closes its wakeup pipe without the lock submit holds
+                        if isinstance(exc, OSError) and not getattr(pool, "_broken", False):
                             raise
                         break
             if not futures:
