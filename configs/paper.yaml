@@ -21,7 +21,8 @@ agent:
     steps: 50000
     max_hold: 40                 # each primitive held for 1..40 steps
     restart_every: 500           # restarts from random free poses: without them the walk
-                                 # never leaves the top corridor (shared/notes probe, fact 1)
+                                 # never leaves the top corridor (an early probe: a 50,000-step
+                                 # walk from the start never went below y = 4 m)
   feature_learner:
     type: gng                    # the paper's GNG; values from the reproduction probe
     eps_b: 0.05
