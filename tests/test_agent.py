@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import sopta
-from sopta._agent import Agent, run_episode, seeds_for
+from sopta._runtime.agent import Agent, run_episode, seeds_for
 from sopta.testing import FakeControlLaw, FakeFeatureLearner, FakeLearner, FakeWorld
 
 

@@ -137,8 +137,8 @@ def test_the_plugin_passes_the_conformance_kit() -> None:
 def test_the_agent_records_every_option_it_executes_in_the_real_world() -> None:
     """Every decision of every training episode reaches the map: executions that ended in a
     state, at the goal, or cut by the step cap add up to the episodes' decisions."""
-    from sopta._agent import build_agent, learn_features, seeds_for
-    from sopta._config import load_experiment
+    from sopta._config.models import load_experiment
+    from sopta._runtime.agent import build_agent, learn_features, seeds_for
 
     paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
     experiment = load_experiment(paper, ["agent.explorer.steps=3000", "agent.world.max_steps=300"])

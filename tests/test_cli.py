@@ -267,13 +267,16 @@ def test_docs_generation_is_not_a_user_command_and_writes_only_where_told(
 ) -> None:
     assert sopta("docs").returncode == 2  # argparse: invalid choice
     missing = subprocess.run(
-        [sys.executable, "-m", "sopta._docs"], capture_output=True, text=True, cwd=tmp_path
+        [sys.executable, "-m", "sopta._config.reference"],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
     )
     assert missing.returncode == 2 and "path" in missing.stderr
     assert list(tmp_path.iterdir()) == []
     target = tmp_path / "sub" / "configuration.md"
     done = subprocess.run(
-        [sys.executable, "-m", "sopta._docs", str(target)],
+        [sys.executable, "-m", "sopta._config.reference", str(target)],
         capture_output=True,
         text=True,
         cwd=tmp_path,

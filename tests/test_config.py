@@ -10,7 +10,7 @@ from pydantic import Field, ValidationError
 
 import fake_plugin
 import sopta
-from sopta._config import build_models, load_experiment
+from sopta._config.models import build_models, load_experiment
 
 BASE = """\
 name: demo
@@ -248,7 +248,7 @@ def test_strict_values_are_reported_at_their_line(
 
 
 def test_core_sections_refuse_non_finite_values(tmp_path: Path) -> None:
-    from sopta._config import EvaluationConfig
+    from sopta._config.models import EvaluationConfig
 
     assert issubclass(EvaluationConfig, sopta.ConfigModel)
     with pytest.raises(ValidationError, match="valid integer"):

@@ -6,7 +6,7 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
-from sopta._docs import configuration_markdown
+from sopta._config.reference import configuration_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -14,7 +14,8 @@ ROOT = Path(__file__).resolve().parents[1]
 def test_configuration_reference_is_up_to_date() -> None:
     current = (ROOT / "docs" / "configuration.md").read_text(encoding="utf-8")
     assert current == configuration_markdown(), (
-        "docs/configuration.md is stale: run `python -m sopta._docs docs/configuration.md`"
+        "docs/configuration.md is stale: run "
+        "`python -m sopta._config.reference docs/configuration.md`"
     )
 
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import pytest
 
 import sopta
-from sopta._config import load_experiment
-from sopta._experiment import run_experiment
+from sopta._config.models import load_experiment
+from sopta._experiment.driver import run_experiment
 
 CONFIG = """\
 name: fake-demo
@@ -107,7 +107,7 @@ def test_resume_refuses_a_directory_of_another_experiment(tmp_path: Path) -> Non
 
 
 def test_a_damaged_log_never_reaches_the_aggregate(tmp_path: Path) -> None:
-    from sopta._store import ResultsStore
+    from sopta._experiment.store import ResultsStore
 
     out = tmp_path / "out"
     run_experiment(_experiment(tmp_path), out, quiet=True)
@@ -132,7 +132,7 @@ def test_a_damaged_log_never_reaches_the_aggregate(tmp_path: Path) -> None:
 
 
 def test_the_progress_display_reads_the_attempt_being_written(tmp_path: Path) -> None:
-    from sopta._store import EpisodeLog, ResultsStore
+    from sopta._experiment.store import EpisodeLog, ResultsStore
 
     store = ResultsStore(tmp_path / "out")
     attempt = store.begin_run("options", 0, "abc123")

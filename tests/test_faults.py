@@ -404,8 +404,8 @@ def test_an_edited_map_is_refused_on_resume_naming_the_file(
 def test_a_map_edited_during_a_run_stops_it_naming_the_file_and_the_job(
     tmp_path: Path, phase: str, job: str
 ) -> None:
-    from sopta._config import load_experiment
-    from sopta._experiment import run_experiment
+    from sopta._config.models import load_experiment
+    from sopta._experiment.driver import run_experiment
     from sopta_plugins.local_runner import LocalRunner
 
     shutil.copy(TMAZE, tmp_path / "t.yaml")
@@ -590,8 +590,8 @@ def test_a_failed_start_leaves_nothing_that_blocks_the_next_run(project: Project
 
 
 def test_a_start_that_fails_in_its_first_job_leaves_nothing_behind(tmp_path: Path) -> None:
-    from sopta._config import load_experiment
-    from sopta._experiment import run_experiment
+    from sopta._config.models import load_experiment
+    from sopta._experiment.driver import run_experiment
     from sopta_plugins.local_runner import LocalRunner
 
     shutil.copy(TMAZE, tmp_path / "t.yaml")

@@ -12,7 +12,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 import sopta
-from sopta import _figures
+from sopta._analysis import figures as _figures
 from sopta.figures import fit_titles
 
 LONG = (

@@ -1,4 +1,5 @@
-"""sopta._figures: PNGs are written, have a sensible size, and bad input is refused clearly."""
+"""sopta._analysis.figures: PNGs are written, have a sensible size, and bad input is refused
+clearly."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import numpy as np
 import pytest
 
 import sopta
-from sopta._figures import plot_learning_curves, plot_prototypes
+from sopta._analysis.figures import plot_learning_curves, plot_prototypes
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -131,7 +132,7 @@ def test_figures_leave_pyplot_alone(tmp_path: Path) -> None:
     code = (
         "import sys\n"
         "import numpy as np\n"
-        "from sopta._figures import plot_learning_curves, plot_prototypes\n"
+        "from sopta._analysis.figures import plot_learning_curves, plot_prototypes\n"
         f"plot_prototypes(np.ones((2, 3)), np.zeros(3), 8.0, {str(tmp_path / 'a.png')!r})\n"
         f"plot_learning_curves({{'a': np.ones((2, 3))}}, {str(tmp_path / 'b.png')!r}, reps=10)\n"
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot was imported'\n"

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 import sopta
-from sopta._agent import build_agent, learn_features, seeds_for
-from sopta._config import load_experiment
-from sopta._options import RepeatLimit, SelfLoopBlocker
+from sopta._config.models import load_experiment
+from sopta._runtime.agent import build_agent, learn_features, seeds_for
+from sopta._runtime.options import RepeatLimit, SelfLoopBlocker
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 from sopta import ConfigError
-from sopta._cli import main
-from sopta._config import load_experiment
-from sopta._diagnostics import goal_share_per_block, greedy_loop, option_statistics
-from sopta._experiment import run_experiment
-from sopta._experiment_jobs import feature_set_of
-from sopta._store import ResultsStore
+from sopta._analysis.diagnostics import goal_share_per_block, greedy_loop, option_statistics
+from sopta._cli.main import main
+from sopta._config.models import load_experiment
+from sopta._experiment.driver import run_experiment
+from sopta._experiment.jobs import feature_set_of
+from sopta._experiment.store import ResultsStore
 from sopta_plugins.causal_map import TransitionCounts
 
 pytestmark = pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
@@ -199,7 +199,7 @@ def test_compare_shows_a_row_per_feature_set(experiment_dir: Path, capsys) -> No
 
 def test_map_size_counts_states_transitions_and_deterministic_pairs() -> None:
     from sopta import OptionTransitions
-    from sopta._map_command import map_size
+    from sopta._cli.map import map_size
 
     causal_map = TransitionCounts(n_states=4, n_options=2)
     rows = [(0, 0, 1), (0, 0, 1), (0, 1, 2), (0, 1, 3), (1, 0, 2)]  # (0, 0) deterministic

@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sopta._config import load_experiment
-from sopta._experiment import run_experiment
+from sopta._config.models import load_experiment
+from sopta._experiment.driver import run_experiment
 
 pytestmark = pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
 

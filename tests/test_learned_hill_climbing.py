@@ -17,7 +17,7 @@ from sopta import (
     PrimitiveTransitions,
     TransitionRecorder,
 )
-from sopta._agent import Agent, run_episode
+from sopta._runtime.agent import Agent, run_episode
 from sopta.testing import FakeFeatureLearner, FakeLearner, FakeWorld
 from sopta_plugins.control_laws import (
     HillClimbing,
@@ -469,8 +469,8 @@ def test_the_recorder_notes_every_move_and_no_teleport() -> None:
 
 @pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
 def test_recording_the_walk_does_not_change_it() -> None:
-    from sopta._agent import learn_features
-    from sopta._config import build_models
+    from sopta._config.models import build_models
+    from sopta._runtime.agent import learn_features
 
     registry = sopta.get_registry()
     agent = build_models(registry).agent.model_validate(
@@ -494,9 +494,9 @@ def test_recording_the_walk_does_not_change_it() -> None:
 # -- the noise ablation, end to end ---------------------------------------------------------
 @pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
 def test_the_noise_ablation_validates_and_runs_at_a_tiny_budget(tmp_path: Path) -> None:
-    from sopta._config import load_experiment
-    from sopta._experiment import run_experiment
-    from sopta._store import ResultsStore, read_json
+    from sopta._config.models import load_experiment
+    from sopta._experiment.driver import run_experiment
+    from sopta._experiment.store import ResultsStore, read_json
     from sopta.testing import FakeRunner
 
     experiment = load_experiment(

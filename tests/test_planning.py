@@ -10,10 +10,10 @@ import numpy as np
 import pytest
 
 from sopta import OptionTransitions
-from sopta._cli import main
-from sopta._config import load_experiment
-from sopta._experiment import run_experiment
-from sopta._planning import CausalMapPlanner
+from sopta._analysis.planning import CausalMapPlanner
+from sopta._cli.main import main
+from sopta._config.models import load_experiment
+from sopta._experiment.driver import run_experiment
 from sopta_plugins.causal_map import TransitionCounts
 
 pytestmark = pytest.mark.filterwarnings("ignore:random_walk. exploration covered")

@@ -11,8 +11,8 @@ from pathlib import Path
 
 import pytest
 
-from sopta._config import load_experiment
-from sopta._experiment import run_experiment
+from sopta._config.models import load_experiment
+from sopta._experiment.driver import run_experiment
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
 

@@ -19,13 +19,18 @@ import importlib
 import warnings
 from typing import Any
 
-from ._agent import Agent, EpisodeRecord, run_episode
-from ._causal_map import CausalMap, OptionTransitions, Outcomes, StatePoses
-from ._errors import ConfigError, ConfigFieldError, PluginError, SoptaError
-from ._experience import RecordingWorld, TransitionRecorder
-from ._hookspecs import hookimpl
-from ._inputs import checked_input, checked_samples
-from ._interfaces import (
+from ._base.errors import ConfigError, ConfigFieldError, PluginError, SoptaError
+from ._base.inputs import checked_input, checked_samples
+from ._base.state_io import atomic_write_bytes, load_state, save_state, state_int
+from ._base.version import __version__
+from ._config.hookspecs import hookimpl
+from ._config.records import BenchmarkSpec, ComponentConfig, ComponentSpec, ConfigModel
+from ._config.registry import Registry, get_registry
+from ._config.safe_yaml import parse_yaml_text
+from ._runtime.agent import Agent, EpisodeRecord, run_episode
+from ._runtime.causal_map import CausalMap, OptionTransitions, Outcomes, StatePoses
+from ._runtime.experience import RecordingWorld, TransitionRecorder
+from ._runtime.interfaces import (
     BoolArray,
     BuildContext,
     ExplorationReport,
@@ -41,7 +46,7 @@ from ._interfaces import (
     Step,
     World,
 )
-from ._options import (
+from ._runtime.options import (
     ControlLaw,
     ControlLawOption,
     LearnedControlLaw,
@@ -49,11 +54,6 @@ from ._options import (
     OptionContext,
     PrimitiveOption,
 )
-from ._records import BenchmarkSpec, ComponentConfig, ComponentSpec, ConfigModel
-from ._registry import Registry, get_registry
-from ._state_io import atomic_write_bytes, load_state, save_state, state_int
-from ._version import __version__
-from ._yaml import parse_yaml_text
 
 __all__ = [
     "Agent",
@@ -127,8 +127,8 @@ MOVED: dict[str, tuple[str, str]] = {
         for name in ("THREAD_ENV_VARS", "JobFailure", "available_cores", "limit_threads", "run_job")
     },
     **{name: ("sopta.bench", name) for name in ("BenchRecord", "measure_rate", "ratio_record")},
-    "hookspec": ("sopta._hookspecs", "hookspec"),
-    "ENTRY_POINT_GROUP": ("sopta._registry", "ENTRY_POINT_GROUP"),
+    "hookspec": ("sopta._config.hookspecs", "hookspec"),
+    "ENTRY_POINT_GROUP": ("sopta._config.registry", "ENTRY_POINT_GROUP"),
 }
 
 

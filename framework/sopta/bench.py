@@ -17,7 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from ._records import BenchRecord
+from ._config.records import BenchRecord
 from .jobs import available_cores
 
 __all__ = ["BenchRecord", "Rate", "machine_load", "measure", "measure_rate", "ratio_record"]

@@ -15,8 +15,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from ._errors import SoptaError
-from ._warnings import point_warnings_at_env
+from ._base.errors import SoptaError
+from ._base.warnings import point_warnings_at_env
 
 __all__ = ["THREAD_ENV_VARS", "JobFailure", "available_cores", "limit_threads", "run_job"]
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._interfaces import FloatArray, IntArray
+from ._runtime.interfaces import FloatArray, IntArray
 
 __all__ = [
     "WINNER_NOT_FINITE",

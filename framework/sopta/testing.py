@@ -36,21 +36,22 @@ from typing import Any, Literal
 
 import numpy as np
 
-from ._checks._core import (
+from ._config.records import ComponentConfig
+from ._kit.checks._core import (
     CheckResult,
     ConformanceError,
     ContractWarning,
     maker_for,
     run_checks,
 )
-from ._checks.causal_map import causal_map_checks
-from ._checks.control_law import control_law_checks
-from ._checks.explorer import explorer_checks
-from ._checks.feature_learner import default_samples, feature_learner_checks
-from ._checks.learner import learner_checks
-from ._checks.recording import RecordingFeatureLearner
-from ._checks.runner import runner_checks
-from ._fakes import (
+from ._kit.checks.causal_map import causal_map_checks
+from ._kit.checks.control_law import control_law_checks
+from ._kit.checks.explorer import explorer_checks
+from ._kit.checks.feature_learner import default_samples, feature_learner_checks
+from ._kit.checks.learner import learner_checks
+from ._kit.checks.recording import RecordingFeatureLearner
+from ._kit.checks.runner import runner_checks
+from ._kit.fakes import (
     CorridorSensor,
     FakeControlLaw,
     FakeExplorer,
@@ -59,8 +60,7 @@ from ._fakes import (
     FakeRunner,
     FakeWorld,
 )
-from ._interfaces import FeatureLearner, FloatArray, World
-from ._records import ComponentConfig
+from ._runtime.interfaces import FeatureLearner, FloatArray, World
 
 __all__ = [
     "CheckResult",
@@ -120,7 +120,7 @@ def check_world(
 def _world_checks(
     make: Any, seed: int, steps: int, deterministic: bool, render: bool
 ) -> list[tuple[str, Callable[[], None]]]:
-    from ._checks.world import world_checks
+    from ._kit.checks.world import world_checks
 
     return world_checks(make, seed=seed, steps=steps, deterministic=deterministic, render=render)
 

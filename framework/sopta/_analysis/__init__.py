@@ -1,0 +1,1 @@
+"""Analysis of results: inspect, diagnostics, planning, the option graph and the figures."""

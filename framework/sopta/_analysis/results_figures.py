@@ -1,0 +1,164 @@
+"""The figures of a results directory (Figures 3, 4 and 5), drawn from the store alone."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._base.errors import SoptaError
+from .._config.models import build_models
+from .._config.registry import Registry
+from .._experiment.jobs import feature_hash, load_features
+from .._experiment.store import ResultsStore, read_json
+from .._runtime.agent import build_world
+from .._runtime.interfaces import World
+
+__all__ = ["draw_figures"]
+
+
+def _returns_matrix(store: ResultsStore, condition: str) -> np.ndarray:
+    runs = sorted(
+        int(p.name.split("-")[1])
+        for p in (store.root / "conditions" / condition).glob("run-*")
+        if store.run_done(condition, int(p.name.split("-")[1]))
+    )
+    rows = [store.read_episodes(condition, run)["ret"] for run in runs]
+    if not rows:
+        raise SoptaError(f"{store.root}: condition {condition!r} has no complete run")
+    length = min(len(r) for r in rows)
+    return np.stack([r[:length] for r in rows])
+
+
+def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
+    """Figures 3, 4 and 5 into DIR/figures, from the store alone; returns the files written."""
+    from .figures import plot_learning_curves, plot_prototypes
+
+    meta = read_json(store.experiment_file)
+    figures = store.root / "figures"
+    figures.mkdir(exist_ok=True)
+    written: list[Path] = []
+    conditions = [
+        c for c in meta["config"]["conditions_resolved"] if (store.root / "conditions" / c).is_dir()
+    ]
+    curves = {c: _returns_matrix(store, c) for c in conditions}
+    path = figures / "figure4_learning_curves.png"
+    plot_learning_curves(curves, path, title=f"{meta['experiment']}: return per episode")
+    written.append(path)
+    models = build_models(registry)
+    config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
+    drawn_features: set[str] = set()
+    for condition in conditions:
+        agent_dict = meta["config"]["conditions_resolved"][condition]
+        agent_config = models.agent.model_validate(agent_dict)
+        world = build_world(agent_config, registry, config_dir)
+        fhash = feature_hash(agent_dict)
+        if fhash not in drawn_features and store.feature_file(fhash, 0).is_file():
+            drawn_features.add(fhash)
+            features = load_features(registry, agent_config, store.feature_file(fhash, 0))
+            suffix = (
+                ""
+                if len({feature_hash(a) for a in meta["config"]["conditions_resolved"].values()})
+                == 1
+                else f"_{condition}"
+            )
+            path = figures / f"figure3_prototypes{suffix}.png"
+            sensor = world.sensor
+            angles = (
+                sensor.angles
+                if sensor.angles is not None
+                else np.linspace(-np.pi / 2, np.pi / 2, features.dim)
+            )
+            plot_prototypes(
+                features.prototypes,
+                angles,
+                sensor.max_value,
+                path,
+                title=f"{features.n_units} learned prototypes (run 0)",
+            )
+            written.append(path)
+        greedy_file = _greedy_to_draw(store, condition)
+        if greedy_file is not None:
+            greedy = read_json(greedy_file)
+            run_label = greedy_file.parent.name
+            trajectory = np.array(greedy["trajectory"])
+            markers = np.array(greedy["option_starts"])
+            path = figures / f"figure5_{condition}.png"
+            outcome = "reached the goal" if greedy["reached_goal"] else "did not reach the goal"
+            try:
+                world.render(
+                    path,
+                    trajectory=trajectory,
+                    markers=markers,
+                    title=f"{condition} ({run_label}): greedy episode, {greedy['decisions']} "
+                    f"decisions, {greedy['steps']} steps, {outcome}",
+                )
+                written.append(path)
+            except NotImplementedError:
+                pass
+            graph = _draw_option_graph(store, registry, world, condition, agent_dict, greedy_file)
+            if graph is not None:
+                written.append(graph)
+    return written
+
+
+def _draw_option_graph(
+    store: ResultsStore,
+    registry: Registry,
+    world: World,
+    condition: str,
+    agent_dict: dict[str, Any],
+    greedy_file: Path,
+) -> Path | None:
+    """The option graph of the run Figure 5 shows, its greedy route highlighted (conditions
+    with high-level actions whose run saved a causal map)."""
+    from .inspect import load_causal_map
+    from .option_graph import plot_option_graph
+
+    map_file = greedy_file.parent / "causal_map.npz"
+    if agent_dict["actions"]["type"] == "primitive" or not map_file.is_file():
+        return None
+    greedy = read_json(greedy_file)
+    causal_map = load_causal_map(registry, map_file)
+    names = sorted(set(greedy.get("options") or []), key=(greedy.get("options") or []).index)
+    option_names = _option_names(world, agent_dict, names)
+    path = store.root / "figures" / f"option_graph_{condition}.png"
+    try:
+        plot_option_graph(
+            world,
+            causal_map,
+            option_names,
+            path,
+            title=f"{condition} ({greedy_file.parent.name}): option graph of "
+            f"{causal_map.executions} executions while learning; greedy route in gold",
+            route=greedy.get("winners"),
+        )
+    except NotImplementedError:
+        return None
+    return path
+
+
+def _option_names(world: World, agent_dict: dict[str, Any], seen: list[str]) -> list[str]:
+    """The options' names in index order (the core's names: tf-<action>-then-...)."""
+    from .._runtime.options import option_names
+
+    laws = [law["type"] for law in agent_dict["actions"].get("laws", [])]
+    return option_names(world.action_names, laws) if laws else list(world.action_names)
+
+
+def _greedy_to_draw(store: ResultsStore, condition: str) -> Path | None:
+    """Figure 5 shows a greedy episode that reached the goal, as the paper does: among the runs
+    whose greedy episode reached it, the one with the median number of decisions (the figure
+    summary.json reports; lower index on ties). Run 0's episode when none did. The title
+    names the run."""
+    files = sorted(
+        (store.root / "conditions" / condition).glob("run-*/greedy.json"),
+        key=lambda p: int(p.parent.name.split("-")[1]),
+    )
+    reached = [(read_json(p)["decisions"], i, p) for i, p in enumerate(files)]
+    reached = [item for item in reached if read_json(item[2]).get("reached_goal")]
+    if reached:
+        reached.sort()
+        return reached[(len(reached) - 1) // 2][2]
+    return files[0] if files else None

@@ -1,0 +1,1 @@
+"""The core's own benchmarks (sopta bench agent)."""

@@ -1,0 +1,232 @@
+"""The result commands of the CLI: ``sopta run``, ``sopta plot`` and ``sopta compare``."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._analysis.results_figures import draw_figures
+from .._base.errors import SoptaError
+from .._base.warnings import point_warnings_at
+from .._config.models import ResolvedExperiment, load_experiment
+from .._config.registry import Registry, get_registry
+from .._experiment.driver import run_experiment
+from .._experiment.store import ResultsStore, read_json
+from .._experiment.summary import format_summary
+
+__all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli"]
+
+
+def run_experiment_cli(args: argparse.Namespace) -> int:
+    overrides = list(args.overrides)
+    if args.runner:
+        overrides.append(f"runner.type={args.runner}")
+    if args.workers is not None:
+        overrides += _workers_overrides(args.config, overrides, args.workers)
+    point_warnings_at(str(args.config))
+    experiment = load_experiment(args.config, overrides)
+    if getattr(args, "conditions", None):
+        experiment = _select_conditions(experiment, args.conditions.split(","))
+    out = args.out or Path("runs") / experiment.name
+    quiet = args.quiet or not sys.stderr.isatty()
+    summary = run_experiment(
+        experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite
+    )
+    print(format_summary(summary))
+    print(f"results in {out} (summary.json, figures/)")
+    return 0
+
+
+def _workers_overrides(config: Path, overrides: list[str], workers: int) -> list[str]:
+    """The overrides ``--workers N`` stands for: the runner's ``workers`` (and its type, when
+    the config takes the default runner without naming it). A runner without a ``workers``
+    setting gets a clear error naming the settings it has."""
+    experiment = load_experiment(config, overrides)
+    runner = experiment.config.runner
+    fields = type(runner).model_fields
+    if "workers" not in fields:
+        settings = ", ".join(f"runner.{name}" for name in fields if name != "type") or "none"
+        raise SoptaError(
+            f"--workers {workers}: the {runner.type!r} runner has no 'workers' setting, so its "
+            f"parallelism is set otherwise; its settings: {settings} (e.g. "
+            f"{_parallel_hint(runner.type, fields)})"
+        )
+    named = isinstance(experiment.raw.get("runner"), dict) and "type" in experiment.raw["runner"]
+    return ([] if named else [f"runner.type={runner.type}"]) + [f"runner.workers={workers}"]
+
+
+def _parallel_hint(name: str, fields: dict[str, Any]) -> str:
+    for field in ("local_num_cpus", "num_cpus", "max_workers", "processes"):
+        if field in fields:
+            return f"sopta run CONFIG runner.{field}=N"
+    return f"see docs/runners.md for the {name!r} runner"
+
+
+def _select_conditions(experiment: ResolvedExperiment, names: list[str]) -> ResolvedExperiment:
+    """The experiment restricted to ``names``: a smaller experiment of its own (its own config
+    hash), whose runs give the numbers the same conditions give in the whole one."""
+    wanted = [name.strip() for name in names if name.strip()]
+    unknown = [name for name in wanted if name not in experiment.conditions]
+    if unknown or not wanted:
+        raise SoptaError(
+            f"--conditions: unknown condition(s) {', '.join(unknown) or '(none given)'}; "
+            f"{experiment.path or 'the config'} has {', '.join(experiment.conditions)}"
+        )
+    raw = experiment.config.conditions
+    config = experiment.config.model_copy(
+        update={"conditions": {name: raw[name] for name in wanted if name in raw}}
+    )
+    return dataclasses.replace(
+        experiment,
+        config=config,
+        conditions={name: experiment.conditions[name] for name in wanted},
+    )
+
+
+def plot_cli(target: Sequence[str], out: Path | None) -> int:
+    if target[0] == "features":
+        if len(target) != 2:
+            raise SoptaError("usage: sopta plot features FILE [--out PNG]")
+        return _plot_features(get_registry(), Path(target[1]), out)
+    for item in target:
+        store = ResultsStore(Path(item))
+        if not store.is_experiment():
+            raise SoptaError(f"{item}: not a sopta results directory (no experiment.json)")
+        plugins = read_json(store.experiment_file)["config"].get("plugins")
+        for path in draw_figures(store, get_registry(plugins)):
+            print(path)
+    return 0
+
+
+def _plot_features(registry: Registry, path: Path, out: Path | None) -> int:
+    from .._analysis.figures import plot_prototypes
+    from .._base.state_io import load_state
+
+    _, meta = load_state(path, kind="feature_learner")  # refuses foreign/corrupted files
+    name = str(meta["sopta_component"])
+    component = registry.get("feature_learner", name)
+    if component.spec.load is None:
+        raise SoptaError(f"feature learner {name!r} cannot load saved features")
+    features = component.spec.load(path)
+    angles = np.linspace(-np.pi / 2, np.pi / 2, features.dim)
+    max_range = float(np.max(features.prototypes)) if features.n_units else 1.0
+    target = out or path.with_suffix(".png")
+    plot_prototypes(
+        features.prototypes,
+        angles,
+        max_range,
+        target,
+        title=f"{features.n_units} prototypes ({name})",
+    )
+    print(target)
+    return 0
+
+
+def _known(value: float | None) -> bool:
+    """Whether a number read from sopta's JSON is available: ``null`` (and NaN) is not (see
+    docs/runners.md, "Missing numbers")."""
+    return value is not None and bool(np.isfinite(value))
+
+
+def _number(value: float | None, spec: str = ".1f") -> str:
+    return format(value, spec) if value is not None and _known(value) else "n/a"
+
+
+def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
+    """The data of ``sopta compare``: each condition's final return (mean, se, ci95), runs and
+    greedy statistics (followed, for ``feature_sets: K``, by one row per feature set, marked with
+    its ``feature_set``), and the probability of improvement of every pair of conditions."""
+    from .._experiment.stats import probability_of_improvement
+
+    rows: list[dict[str, Any]] = []
+    finals: dict[str, np.ndarray] = {}
+    for directory in dirs:
+        summary_file = directory / "summary.json"
+        if not summary_file.is_file():
+            raise SoptaError(f"{directory}: no summary.json (run not finished?)")
+        summary = read_json(summary_file)
+        for name, cond in summary["conditions"].items():
+            label = name if len(dirs) == 1 else f"{summary['experiment']}/{name}"
+            finals[label] = np.array(cond["final_returns"])
+            rows.append(
+                {
+                    "condition": label,
+                    "feature_set": None,
+                    **cond["final_return"],
+                    "runs": cond["runs"],
+                    "final_goal_share": cond.get("final_goal_share"),
+                    "greedy": cond["greedy"],
+                }
+            )
+            for k, entry in cond.get("feature_sets", {}).items():
+                rows.append(
+                    {
+                        "condition": f"{label} [feature set {k}]",
+                        "feature_set": int(k),
+                        **entry["final_return"],
+                        "runs": entry["runs"],
+                        "final_goal_share": entry.get("final_goal_share"),
+                        "greedy": entry["greedy"],
+                    }
+                )
+    pairs: list[dict[str, Any]] = []
+    labels = list(finals)
+    for i, a in enumerate(labels):
+        for b in labels[i + 1 :]:
+            poi = probability_of_improvement(finals[a], finals[b], reps=2000, seed=0)
+            pairs.append({"a": a, "b": b, **poi})
+    return {"conditions": rows, "probability_of_improvement": pairs}
+
+
+def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
+    import json
+
+    data = compare_runs(dirs)
+    rows, pairs = data["conditions"], data["probability_of_improvement"]
+    if as_json:
+        from .._experiment.store import finite_json
+
+        print(json.dumps(finite_json(data), indent=2, allow_nan=False))
+        return 0
+    from rich.console import Console
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title="final return (mean over the last episodes of each run)")
+    columns = ("condition", "runs", "mean", "se", "95% CI", "final episodes at goal")
+    for column in (*columns, "greedy reaches goal"):
+        table.add_column(column)
+    for row in rows:
+        reach = row["greedy"]["reached_goal"]
+        share = row.get("final_goal_share")
+        low, high = row["ci95"]
+        table.add_row(
+            escape(row["condition"]),  # "[feature set 0]" is not rich markup
+            str(row["runs"]),
+            _number(row["mean"]),
+            _number(row["se"]),
+            f"[{_number(low)}, {_number(high)}]" if _known(low) else "n/a (one run)",
+            f"{100 * share:.0f}%" if share is not None else "n/a",
+            f"{100 * reach:.0f}%" if reach is not None else "n/a",
+        )
+    console = Console()
+    console.print(table)
+    if pairs:
+        poi_table = Table(title="probability of improvement P(A > B) over runs")
+        for column in ("A", "B", "P(A > B)", "95% CI"):
+            poi_table.add_column(column)
+        for pair in pairs:
+            poi_table.add_row(
+                escape(pair["a"]),
+                escape(pair["b"]),
+                f"{pair['p']:.3f}",
+                f"[{pair['ci95'][0]:.3f}, {pair['ci95'][1]:.3f}]",
+            )
+        console.print(poi_table)
+    return 0

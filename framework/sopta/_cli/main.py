@@ -1,0 +1,380 @@
+"""The ``sopta`` command line.
+
+Every user error (bad config, missing file, broken plugin) ends as one ``sopta: error: ...``
+message on stderr and exit status 2, never as a traceback. Set ``SOPTA_DEBUG=1`` to see the
+traceback of unexpected errors.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from .._base.errors import SoptaError
+
+__all__ = ["main"]
+
+
+RUN_EPILOG = """\
+examples:
+  sopta run configs/paper.yaml                       the paper's experiment, results in runs/paper
+  sopta run configs/paper.yaml runs=2 episodes=20    a quick look at the same experiment
+  sopta run configs/paper.yaml --workers 2 --out runs/try
+  sopta run configs/paper.yaml agent.learner.type=qnet agent.learner.lr=0.0005
+  sopta run configs/paper.yaml --out runs/paper --resume   finish an interrupted run
+
+overrides:
+  KEY=VALUE sets a dotted key of the config, after extends: and before validation, so a bad
+  value is reported like one in the file. VALUE is parsed as YAML: 5 is an int, 0.5 a float,
+  true a bool, null is None, [64, 64] a list, {type: som} a mapping, anything else a string
+  (quote it to force a string: name="'001'"). Setting a component's type
+  (agent.feature_learner.type=som) replaces that whole section with the new type's defaults,
+  so parameters of the old type cannot leak into the new one; set the new parameters after it.
+  Conditions override keys under agent only: conditions.options.agent.learner.alpha=0.2.
+"""
+
+
+class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
+    """Keeps the epilog's layout and fills ``{runners}`` with the installed runners."""
+
+    def _expand_help(self, action: argparse.Action) -> str:
+        text = super()._expand_help(action)
+        if "{runners}" in text:
+            text = text.replace("{runners}", _installed("runner"))
+        return text
+
+
+def _installed(kind: str) -> str:
+    import warnings
+
+    from .._config.registry import get_registry
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return ", ".join(get_registry().components(kind)) or "none installed"
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="sopta",
+        description="Self-organizing perceptual and temporal abstraction for robot RL.",
+    )
+    parser.add_argument("--version", action="store_true", help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    run = sub.add_parser(
+        "run",
+        help="run every condition x run of an experiment config",
+        description="Run every condition x run of an experiment config; the results (episode "
+        "logs, features, policies, summary.json, figures/) go to --out.",
+        epilog=RUN_EPILOG,
+        formatter_class=_HelpFormatter,
+    )
+    run.add_argument("config", type=Path, help="the experiment's YAML file")
+    run.add_argument(
+        "overrides", nargs="*", metavar="KEY=VALUE", help="dotted overrides (see below)"
+    )
+    run.add_argument("--out", type=Path, help="results directory (default runs/<name>)")
+    run.add_argument(
+        "--runner",
+        metavar="TYPE",
+        help="runner type instead of the config's (installed: {runners})",
+    )
+    run.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="parallel workers, for runners with a 'workers' setting (local); others say "
+        "which setting to use instead",
+    )
+    again = run.add_mutually_exclusive_group()
+    again.add_argument(
+        "--resume",
+        action="store_true",
+        help="finish an interrupted run in --out (redoing anything that does not verify), or "
+        "re-summarise a finished one",
+    )
+    again.add_argument(
+        "--overwrite",
+        action="store_true",
+        help="start afresh in --out: the results already there are moved aside to "
+        "OUT.replaced-<time> (never deleted)",
+    )
+    run.add_argument(
+        "--conditions",
+        help="run only these conditions (comma-separated names); each run's numbers are the "
+        "same as in the whole experiment (seeds depend on the run only)",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress display")
+
+    validate = sub.add_parser("validate", help="validate config files (exit 0 only if all are)")
+    validate.add_argument("files", nargs="+", type=Path)
+    validate.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="dotted override applied to every file",
+    )
+
+    sub.add_parser("schema", help="print the JSON Schema of experiment configs")
+
+    plugins = sub.add_parser("plugins", help="list registered components per kind")
+    plugins.add_argument("--json", action="store_true", help="print JSON")
+
+    bench = sub.add_parser("bench", help="run a benchmark (sim, features, agent, ...)")
+    bench.add_argument("name", nargs="?", help="benchmark name; omit to list them")
+    bench.add_argument("--json", action="store_true", help="print the records as JSON")
+    bench.add_argument("--quick", action="store_true", help="a short smoke run")
+
+    plot = sub.add_parser("plot", help="draw figures: 'plot DIR' or 'plot features FILE'")
+    plot.add_argument("target", nargs="+", help="a results DIR, or: features FILE")
+    plot.add_argument("--out", type=Path, help="output PNG (features) or directory")
+
+    compare = sub.add_parser("compare", help="compare conditions of finished experiments")
+    compare.add_argument("dirs", nargs="+", type=Path)
+    compare.add_argument("--json", action="store_true")
+
+    inspect = sub.add_parser(
+        "inspect", help="diagnose the runs of a results directory (goals, loops, options)"
+    )
+    inspect.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    inspect.add_argument("--json", action="store_true", help="print JSON")
+    inspect.add_argument(
+        "--block", type=int, default=100, help="training episodes per goal-share block"
+    )
+
+    plan = sub.add_parser(
+        "plan", help="reach a new goal by planning on each run's causal map (no learning)"
+    )
+    plan.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    plan.add_argument("--goal", required=True, metavar="X,Y", help="the new goal, in metres")
+    plan.add_argument("--condition", help="which condition (default: all with options)")
+    plan.add_argument("--json", action="store_true", help="print JSON")
+
+    causal = sub.add_parser(
+        "map", help="a run's causal map: its size, and its picture on the world's map"
+    )
+    causal.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    causal.add_argument("--run", type=int, default=0, help="which run (default 0)")
+    causal.add_argument("--condition", help="which condition (default: all with options)")
+    causal.add_argument("--out", type=Path, help="the picture's PNG (one condition)")
+    causal.add_argument("--json", action="store_true", help="print JSON")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    from .._base.warnings import format_cli_warnings
+
+    format_cli_warnings()
+    parser = _parser()
+    args, extra = parser.parse_known_args(argv)
+    # dotted overrides may come after options too: `sopta run cfg.yaml --out d episodes=5`
+    if args.command == "run" and all("=" in item and not item.startswith("-") for item in extra):
+        args.overrides = [*args.overrides, *extra]
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    if args.version:
+        from .._base.version import __version__
+
+        print(f"sopta {__version__}")
+        return 0
+    if args.command is None:
+        parser.print_help()
+        return 0
+    try:
+        return int(_dispatch(args) or 0)
+    except BrokenPipeError:
+        # the reader closed the pipe (``sopta plugins --json | head -1``): stop quietly, as a
+        # command killed by SIGPIPE would, and keep Python from complaining at exit
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+        return 141
+    except SoptaError as exc:
+        print(f"sopta: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("sopta: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if os.environ.get("SOPTA_DEBUG"):
+            raise
+        print(
+            f"sopta: internal error: {type(exc).__name__}: {exc} "
+            "(rerun with SOPTA_DEBUG=1 for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _dispatch(args: argparse.Namespace) -> int:
+    command = args.command
+    if command == "validate":
+        return _validate(args.files, args.overrides)
+    if command == "schema":
+        from .._config.models import build_models
+        from .._config.registry import get_registry
+
+        schema = build_models(get_registry()).experiment.model_json_schema()
+        print(json.dumps(schema, indent=2))
+        return 0
+    if command == "plugins":
+        return _plugins(args.json)
+    if command == "bench":
+        return _bench(args.name, args.json, args.quick)
+    if command == "run":
+        from .commands import run_experiment_cli
+
+        return run_experiment_cli(args)
+    if command == "plot":
+        from .commands import plot_cli
+
+        return plot_cli(args.target, args.out)
+    if command == "plan":
+        from .plan import plan_cli
+
+        return plan_cli(args.dir, args.goal, condition=args.condition, as_json=args.json)
+    if command == "map":
+        from .map import map_cli
+
+        return map_cli(
+            args.dir, run=args.run, condition=args.condition, out=args.out, as_json=args.json
+        )
+    if command == "inspect":
+        from .._analysis.inspect import inspect_cli
+
+        return inspect_cli(args.dir, as_json=args.json, block=args.block)
+    if command == "compare":
+        from .commands import compare_cli
+
+        return compare_cli(args.dirs, as_json=args.json)
+    raise SoptaError(f"unknown command {command!r}")
+
+
+def _validate(files: Sequence[Path], overrides: Sequence[str]) -> int:
+    """Load each file and build what is cheap (worlds and their maps, explorers, feature
+    learners, control laws): a config that validates starts without a configuration error."""
+    from .._config.models import load_experiment
+    from .._experiment.preflight import check_experiment
+
+    failures = 0
+    for path in files:
+        try:
+            experiment = load_experiment(path, overrides)
+            check_experiment(experiment)
+        except SoptaError as exc:
+            failures += 1
+            print(f"{exc}", file=sys.stderr)
+            continue
+        names = ", ".join(experiment.conditions)
+        print(f"{path}: ok (experiment {experiment.name!r}; conditions: {names})")
+    if failures:
+        print(f"sopta: error: {failures} of {len(files)} config(s) invalid", file=sys.stderr)
+        return 2
+    return 0
+
+
+def _plugins(as_json: bool) -> int:
+    from .._config.registry import get_registry
+
+    registry = get_registry()
+    rows = registry.describe()
+    if as_json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title="sopta components")
+    for column in ("kind", "name", "provider", "version", "description"):
+        table.add_column(column)
+    for row in rows:
+        name = f"{row['name']} (conflict)" if row["conflict"] else row["name"]
+        table.add_row(row["kind"], name, row["provider"], row["version"], row["description"])
+    console = Console()
+    console.print(table)
+    for conflict in registry.conflicts():
+        console.print(f"[red]conflict:[/red] {conflict.message}", markup=True, highlight=False)
+    for message in registry.failures.values():
+        console.print(f"[yellow]warning:[/yellow] {message}", highlight=False)
+    return 0
+
+
+def _bench(name: str | None, as_json: bool, quick: bool) -> int:
+    from .._config.registry import get_registry
+    from ..bench import machine_load
+
+    benchmarks = get_registry().benchmarks()
+    if name is None:
+        for bench_name, bench in benchmarks.items():
+            print(f"{bench_name:12s} {bench.spec.description}  [{bench.provider.distribution}]")
+        return 0
+    if name not in benchmarks:
+        known = ", ".join(benchmarks) or "none"
+        raise SoptaError(f"unknown benchmark {name!r}; known: {known}")
+    before = machine_load()
+    records = benchmarks[name].spec.run(quick)
+    machine = {"before": before, "after": machine_load()}
+    if as_json:
+        from .._experiment.store import finite_json
+
+        data = {
+            "benchmark": name,
+            "quick": quick,
+            "machine": machine,
+            "records": [r.as_dict() for r in records],
+        }
+        print(json.dumps(finite_json(data), indent=2, allow_nan=False))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"sopta bench {name}" + (" (quick)" if quick else ""))
+    columns = ("name", "value", "spread", "unit", "baseline", "baseline value", "ratio")
+    for column in columns:
+        table.add_column(
+            column, justify="left" if column in ("name", "unit", "baseline") else "right"
+        )
+    for r in records:
+        table.add_row(
+            r.name,
+            _fmt(r.value),
+            _spread(r.spread, r.repeats),
+            r.unit,
+            r.baseline or "",
+            _fmt(r.baseline_value) if r.baseline_value is not None else "",
+            f"{r.ratio:.2f}x" if r.ratio is not None else "",
+        )
+    console = Console()
+    console.print(table)
+    console.print(
+        "spread: slowest..fastest of the repeats; the value is their median. Machine: "
+        f"{before['cores']} cores, load average (1 min) {before['load_1m']:.2f} before and "
+        f"{machine['after']['load_1m']:.2f} after (above the core count, benchmarks waited "
+        "for a core)"
+    )
+    return 0
+
+
+def _spread(spread: tuple[float, float] | None, repeats: int | None) -> str:
+    if spread is None:
+        return ""
+    return f"{_fmt(spread[0])}..{_fmt(spread[1])} ({repeats})"
+
+
+def _fmt(value: float) -> str:
+    if value >= 1000:
+        return f"{value:,.0f}"
+    if value >= 10:
+        return f"{value:.1f}"
+    return f"{value:.3g}"
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Configuration: safe YAML, the plugin records and hooks, the registry, the experiment models."""

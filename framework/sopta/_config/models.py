@@ -1,0 +1,620 @@
+"""Experiment configs: YAML files validated by pydantic models assembled from the registry.
+
+An experiment file names each component by ``type:`` with its parameters. Every plugin
+contributes the model of its own section; here they are joined into discriminated unions, so
+that the full schema follows whatever plugins are installed. Conditions are written as
+overrides of the base agent; a file may ``extends:`` another; command-line overrides use dotted
+paths. Every error points at the file, line and dotted path that caused it.
+
+Merge rule (files, conditions, overrides alike): mappings merge key by key, anything else is
+replaced, and a mapping whose ``type`` changes is replaced whole (switching ``gng`` to ``som``
+drops the GNG-only keys instead of refusing them as unknown). A condition set to null is left
+out (one inherited through ``extends:``, say).
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import os
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Annotated, Any, Literal, Optional, Union
+
+import yaml
+from pydantic import BaseModel, Field, ValidationError, create_model
+
+from .._base.errors import ConfigError, PluginError
+from .records import ComponentConfig, ConfigModel
+from .registry import Registry, get_registry
+from .safe_yaml import SourceMap, load_yaml_file, parse_yaml_text
+
+__all__ = [
+    "ResolvedExperiment",
+    "apply_override",
+    "build_models",
+    "load_experiment",
+]
+
+
+class _Strict(ConfigModel):
+    """The core's own sections: the same rules as every plugin's (finite floats, strict
+    numbers, no unknown keys)."""
+
+
+class PrimitiveActions(_Strict):
+    """Each primitive action is an option that lasts one step (the paper's baseline)."""
+
+    type: Literal["primitive"] = "primitive"
+
+
+class EvaluationConfig(_Strict):
+    """How runs are evaluated and summarised."""
+
+    final_window: int = Field(
+        50, gt=0, description="episodes at the end of each run averaged into final_return"
+    )
+    greedy: bool = Field(
+        True, description="after training, run one greedy episode and record its trajectory"
+    )
+    greedy_every: int | None = Field(
+        None,
+        gt=0,
+        description="also run a greedy episode after every this many training episodes (it "
+        "learns nothing and changes no training number) and report when the greedy policy "
+        "first reached the goal; null: only after training",
+    )
+
+
+@dataclass(frozen=True)
+class ConfigModels:
+    """The pydantic models of this registry's configs."""
+
+    experiment: type[BaseModel]
+    agent: type[BaseModel]
+    #: dotted component position -> kind, for friendly "unknown type" errors
+    positions: dict[str, str]
+
+
+def _union(models: Sequence[type[ComponentConfig]], kind: str) -> Any:
+    if not models:
+        return Annotated[ComponentConfig, Field(description=f"no {kind} plugin is installed")]
+    if len(models) == 1:
+        return models[0]
+    return Annotated[Union[tuple(models)], Field(discriminator="type")]  # noqa: UP007
+
+
+def build_models(registry: Registry) -> ConfigModels:
+    """Assemble the experiment model from every component the registry knows."""
+    by_kind = {
+        kind: [c.spec.config_model for c in registry.components(kind).values()]
+        for kind in registry.kinds()
+    }
+    law_union = _union(by_kind["control_law"], "control_law")
+    law_defaults = [
+        m() for m in by_kind["control_law"] if m.model_fields["type"].default in _PAPER_LAWS
+    ]
+    law_defaults.sort(key=lambda m: _PAPER_LAWS.index(m.type))  # type: ignore[attr-defined]
+    option_actions = create_model(
+        "OptionActions",
+        __base__=_Strict,
+        __doc__="High-level actions: one option per primitive, running the control laws in order "
+        "(the paper's tf-<action>-then-hillclimb).",
+        type=(_OPTIONS_LITERAL, "options"),
+        laws=(
+            list[law_union],  # type: ignore[valid-type]
+            Field(
+                default_factory=lambda: list(law_defaults),
+                min_length=1,
+                description="control laws each option runs in order, bound to its primitive",
+            ),
+        ),
+        block_self_loops=(
+            bool,
+            Field(
+                False,
+                description="an option that ended in the distinctive state it started from is "
+                "not offered there again until the robot reaches another state (initiation "
+                "sets learned within the episode; learners choose among the offered options)",
+            ),
+        ),
+        max_repeats=(
+            int | None,
+            Field(
+                None,
+                ge=1,
+                description="an option is offered at most this many times per episode in the "
+                "same distinctive state (ends cycles of options); null: no limit",
+            ),
+        ),
+    )
+    actions_union = Annotated[
+        Union[PrimitiveActions, option_actions],  # noqa: UP007
+        Field(discriminator="type"),
+    ]
+    map_models = by_kind["causal_map"]
+    map_type: Any = Optional[_union(map_models, "causal_map")]  # noqa: UP045
+    map_default: Any = Field(None, description="no causal map plugin is installed")
+    if map_models:
+        default_map = next(
+            (m for m in map_models if m.model_fields["type"].default == "transition_counts"),
+            map_models[0],
+        )
+        map_default = Field(
+            default_factory=default_map,
+            description="records every option the agent executes (sopta inspect, the option "
+            "graph, planning); null records nothing",
+        )
+    agent = create_model(
+        "AgentConfig",
+        __base__=_Strict,
+        __doc__="One agent: world, exploration, perceptual features, actions and learner.",
+        world=(_union(by_kind["world"], "world"), Field(description="robot, environment, task")),
+        explorer=(
+            _union(by_kind["explorer"], "explorer"),
+            Field(description="exploration with primitive actions that trains the features"),
+        ),
+        feature_learner=(
+            _union(by_kind["feature_learner"], "feature_learner"),
+            Field(description="self-organizing map whose winner is the RL state"),
+        ),
+        actions=(actions_union, Field(description="primitive actions or high-level options")),
+        learner=(_union(by_kind["learner"], "learner"), Field(description="the RL algorithm")),
+        causal_map=(map_type, map_default),
+        train_features_during_task=(
+            bool,
+            Field(False, description="keep training the feature learner during the task"),
+        ),
+    )
+    runner_models = by_kind["runner"]
+    runner_default: Any = ...
+    if any(m.model_fields["type"].default == "local" for m in runner_models):
+        local = next(m for m in runner_models if m.model_fields["type"].default == "local")
+        runner_default = Field(default_factory=local, description="how runs are executed")
+    experiment = create_model(
+        "ExperimentConfig",
+        __base__=_Strict,
+        __doc__="An experiment: every condition x every run of one agent config.",
+        name=(str | None, Field(None, description="experiment name (default: the file's stem)")),
+        description=(str, Field("", description="free text")),
+        seed=(
+            int,
+            Field(0, ge=0, description="base seed; run r uses seeds derived from (seed, r)"),
+        ),
+        runs=(int, Field(20, gt=0, description="independent runs (seeds) per condition")),
+        episodes=(int, Field(500, gt=0, description="training episodes per run")),
+        feature_sets=(
+            int | None,
+            Field(
+                None,
+                gt=0,
+                description="learn this many feature sets and spread the runs over them (each "
+                "shared by runs / feature_sets task runs; the paper's 'runs for one feature "
+                "set'); null: one feature set per run",
+            ),
+        ),
+        plugins=(
+            list[str] | None,
+            Field(None, description="load only these plugins (entry-point names)"),
+        ),
+        runner=(_union(runner_models, "runner"), runner_default),
+        evaluation=(EvaluationConfig, Field(default_factory=EvaluationConfig)),
+        agent=(agent, Field(description="the base agent that every condition varies")),
+        conditions=(
+            dict[str, dict[str, Any]],
+            Field(
+                default_factory=dict,
+                description="named variants of the base agent, each a mapping of overrides "
+                "(dotted keys under 'agent', or nested mappings); none = one condition 'default'",
+            ),
+        ),
+    )
+    positions = {
+        "agent.world": "world",
+        "agent.explorer": "explorer",
+        "agent.feature_learner": "feature_learner",
+        "agent.learner": "learner",
+        "agent.causal_map": "causal_map",
+        "agent.actions.laws.*": "control_law",
+        "runner": "runner",
+    }
+    return ConfigModels(experiment=experiment, agent=agent, positions=positions)
+
+
+_PAPER_LAWS = ["trajectory_following", "hill_climbing"]
+_OPTIONS_LITERAL: Any = Literal["options"]
+
+
+# -- merging ---------------------------------------------------------------------------------
+def _prefix(sources: SourceMap, prefix: tuple[str | int, ...]) -> SourceMap:
+    return {(*prefix, *path): loc for path, loc in sources.items()}
+
+
+def _drop_under(sources: SourceMap, prefix: tuple[str | int, ...]) -> None:
+    n = len(prefix)
+    for path in [p for p in sources if p[:n] == prefix and len(p) > n]:
+        del sources[path]
+
+
+def deep_merge(
+    base: Any,
+    over: Any,
+    base_sources: SourceMap,
+    over_sources: SourceMap,
+    path: tuple[str | int, ...] = (),
+) -> Any:
+    """Merge ``over`` onto ``base`` (see the module docstring); sources are updated in place."""
+    if isinstance(base, dict) and isinstance(over, dict):
+        if "type" in over and base.get("type") != over["type"]:
+            _drop_under(base_sources, path)
+            base_sources.update({p: s for p, s in over_sources.items() if p[: len(path)] == path})
+            return copy.deepcopy(over)
+        merged = dict(base)
+        for key, value in over.items():
+            sub = (*path, key)
+            if key in merged:
+                merged[key] = deep_merge(merged[key], value, base_sources, over_sources, sub)
+            else:
+                merged[key] = copy.deepcopy(value)
+                base_sources.update({p: s for p, s in over_sources.items() if p[: len(sub)] == sub})
+            if sub in over_sources:
+                base_sources[sub] = over_sources[sub]
+        return merged
+    _drop_under(base_sources, path)
+    base_sources.update({p: s for p, s in over_sources.items() if p[: len(path)] == path})
+    return copy.deepcopy(over)
+
+
+def _nest(dotted: str, value: Any) -> dict[str, Any]:
+    keys = dotted.split(".")
+    if any(not k for k in keys):
+        raise ConfigError(f"override {dotted!r}: empty key in dotted path")
+    nested: Any = value
+    for key in reversed(keys):
+        nested = {key: nested}
+    return nested
+
+
+def _expand_dotted(
+    data: Mapping[str, Any], sources: SourceMap, origin_path: tuple
+) -> tuple[dict, SourceMap]:
+    """Turn {"a.b": 1, "c": {...}} into nested mappings, carrying the key locations."""
+    result: dict[str, Any] = {}
+    new_sources: SourceMap = {}
+    for key, value in data.items():
+        loc = sources.get((*origin_path, key), "")
+        keys = tuple(str(key).split("."))
+        nested = _nest(str(key), value)
+        sub_sources = {
+            p[len(origin_path) + 1 :]: s
+            for p, s in sources.items()
+            if p[: len(origin_path) + 1] == (*origin_path, key)
+        }
+        shifted: SourceMap = {(*keys, *p): s for p, s in sub_sources.items()}
+        for i in range(1, len(keys) + 1):
+            shifted[keys[:i]] = loc
+        result = deep_merge(result, nested, new_sources, shifted)
+    return result, new_sources
+
+
+def apply_override(data: dict[str, Any], sources: SourceMap, assignment: str) -> dict[str, Any]:
+    """Apply one command-line override ``dotted.key=value`` (value parsed as YAML)."""
+    if "=" not in assignment:
+        raise ConfigError(f"override {assignment!r}: expected dotted.key=value")
+    key, raw = assignment.split("=", 1)
+    key = key.strip()
+    origin = f"<command line '{assignment}'>"
+    value, _ = parse_yaml_text(raw, origin) if raw.strip() else (None, {})
+    keys = tuple(key.split("."))
+    over = _nest(key, value)
+    over_sources: SourceMap = {keys[:i]: origin for i in range(1, len(keys) + 1)}
+    if isinstance(value, dict):
+        for sub in _paths(value):
+            over_sources[(*keys, *sub)] = origin
+    # ``x.type=som`` replaces the whole section x, like a mapping with a new type
+    if keys[-1] == "type" and len(keys) > 1:
+        parent = _get(data, keys[:-1])
+        if isinstance(parent, dict) and parent.get("type") != value:
+            over = _nest(".".join(keys[:-1]), {"type": value})
+    return deep_merge(data, over, sources, over_sources)
+
+
+def _paths(value: Any, prefix: tuple = ()) -> list[tuple]:
+    out = []
+    if isinstance(value, dict):
+        for k, v in value.items():
+            out.append((*prefix, k))
+            out.extend(_paths(v, (*prefix, k)))
+    return out
+
+
+def _get(data: Any, keys: Sequence[str | int]) -> Any:
+    for key in keys:
+        if not isinstance(data, dict) or key not in data:
+            return None
+        data = data[key]
+    return data
+
+
+# -- loading ---------------------------------------------------------------------------------
+def _load_with_extends(path: Path, chain: tuple[Path, ...] = ()) -> tuple[dict, SourceMap]:
+    path = path.resolve() if path.is_absolute() else path
+    if path.resolve() in [p.resolve() for p in chain]:
+        cycle = " -> ".join(str(p) for p in (*chain, path))
+        raise ConfigError(f"{path}: 'extends' cycle: {cycle}")
+    data, sources = load_yaml_file(path)
+    if data is None:
+        data = {}
+    if not isinstance(data, dict):
+        raise ConfigError(f"{sources.get((), path)}: an experiment config must be a mapping")
+    if "extends" not in data:
+        return data, sources
+    parents = data.pop("extends")
+    loc = sources.pop(("extends",), str(path))
+    if isinstance(parents, str):
+        parents = [parents]
+    if not isinstance(parents, list) or not all(isinstance(p, str) for p in parents):
+        raise ConfigError(f"{loc}: extends: expected a file name or a list of file names")
+    merged: dict[str, Any] = {}
+    merged_sources: SourceMap = {}
+    for parent in parents:
+        parent_path = Path(os.path.normpath(path.parent / parent))
+        if not parent_path.is_file():
+            raise ConfigError(f"{loc}: extends: no such file {parent_path}")
+        pdata, psources = _load_with_extends(parent_path, (*chain, path))
+        merged = deep_merge(merged, pdata, merged_sources, psources)
+    sources = {p: s for p, s in sources.items() if p[:1] != ("extends",)}
+    merged = deep_merge(merged, data, merged_sources, sources)
+    return merged, merged_sources
+
+
+@dataclass
+class ResolvedExperiment:
+    """A validated experiment: the config and each condition's full agent config."""
+
+    config: Any  # ExperimentConfig instance
+    conditions: dict[str, Any]  # name -> AgentConfig instance
+    registry: Registry
+    path: Path | None
+    raw: dict[str, Any] = field(default_factory=dict)
+    #: condition -> where each key of its agent came from (paths relative to ``agent``)
+    sources: dict[str, SourceMap] = field(default_factory=dict)
+    #: where the experiment came from, for errors that no key explains
+    origin: str = ""
+
+    @property
+    def name(self) -> str:
+        return str(self.config.name)
+
+    @property
+    def config_dir(self) -> Path:
+        return self.path.parent if self.path is not None else Path.cwd()
+
+    def resolved_dict(self) -> dict[str, Any]:
+        """The whole config with every default filled in, as plain JSON-able data."""
+        data = self.config.model_dump(mode="json")
+        data["conditions_resolved"] = {
+            name: agent.model_dump(mode="json") for name, agent in self.conditions.items()
+        }
+        return data
+
+
+def _format_errors(
+    exc: ValidationError,
+    data: Any,
+    sources: SourceMap,
+    fallback: str = "",
+    display_prefix: tuple[str, ...] = (),
+    suffix: str = "",
+) -> str:
+    lines = []
+    for error in exc.errors():
+        loc: list[str | int] = []
+        node = data
+        for part in error["loc"]:
+            # discriminated unions insert the tag into loc: skip it
+            if isinstance(node, dict) and part not in node and node.get("type") == part:
+                continue
+            loc.append(part)
+            node = (
+                node.get(part)
+                if isinstance(node, dict)
+                else (
+                    node[part]
+                    if isinstance(node, list) and isinstance(part, int) and part < len(node)
+                    else None
+                )
+            )
+        where = fallback
+        for n in range(len(loc), -1, -1):
+            if tuple(loc[:n]) in sources:
+                where = sources[tuple(loc[:n])]
+                break
+        dotted = ".".join(str(p) for p in (*display_prefix, *loc)) or "(top level)"
+        message = error["msg"]
+        if error["type"] == "extra_forbidden":
+            message = "unknown key (not a field of this section)"
+        elif error["type"] in ("int_type", "float_type", "bool_type"):
+            wanted = {
+                "int_type": "an integer",
+                "float_type": "a number",
+                "bool_type": "true or false",
+            }
+            message = f"expected {wanted[error['type']]}, got {_shown(error.get('input'))}"
+        elif error["type"] == "finite_number":
+            message = (
+                f"must be a finite number, got {error.get('input')!r} "
+                "(NaN and infinity are refused)"
+            )
+        elif error["type"] == "union_tag_invalid":
+            ctx = error.get("ctx", {})
+            dotted += ".type"
+            message = f"unknown type {ctx.get('tag')!r}; known: {ctx.get('expected_tags')}"
+        lines.append(f"{where}: {dotted}: {message}{suffix}")
+    return "\n".join(lines)
+
+
+def _shown(value: Any) -> str:
+    """A value as the user wrote it in YAML (true, 'text', 2.5)."""
+    if isinstance(value, bool):
+        return f"the boolean {str(value).lower()}"
+    if isinstance(value, str):
+        try:
+            float(value)
+        except ValueError:
+            return f"the string {value!r}"
+        if "e" in value.lower() and "." not in value:  # YAML 1.1 reads 1e5 as a string
+            return f"the string {value!r} (YAML needs a dot in an exponent number: 1.0e+5)"
+        return f"the string {value!r} (write the number without quotes)"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _check_types(data: Any, registry: Registry, sources: SourceMap, fallback: str) -> None:
+    """Refuse unknown ``type:`` values with the list of known ones, before pydantic."""
+    agent = data.get("agent") if isinstance(data, dict) else None
+    checks: list[tuple[tuple, str, Any]] = []
+    if isinstance(agent, dict):
+        for key in ("world", "explorer", "feature_learner", "learner"):
+            if key in agent:
+                checks.append((("agent", key), key, agent[key]))
+        actions = agent.get("actions")
+        if isinstance(actions, dict) and isinstance(actions.get("laws"), list):
+            for i, law in enumerate(actions["laws"]):
+                checks.append((("agent", "actions", "laws", i), "control_law", law))
+    if isinstance(data, dict) and "runner" in data:
+        checks.append((("runner",), "runner", data["runner"]))
+    for path, kind, section in checks:
+        dotted = ".".join(str(p) for p in path)
+        where = sources.get(path, fallback)
+        if not isinstance(section, dict):
+            raise ConfigError(f"{where}: {dotted}: expected a mapping with a 'type:' key")
+        name = section.get("type")
+        known = ", ".join(registry.components(kind)) or "none installed"
+        if name is None:
+            raise ConfigError(f"{where}: {dotted}: missing 'type:' (known {kind} types: {known})")
+        if not isinstance(name, str) or name not in registry.components(kind):
+            where = sources.get((*path, "type"), where)
+            raise ConfigError(
+                f"{where}: {dotted}.type: {registry.unknown_message(kind, str(name))}"
+            )
+        problem = registry.unusable_reason(kind, name)
+        if problem is not None:
+            where = sources.get((*path, "type"), where)
+            raise ConfigError(f"{where}: {dotted}.type: {problem}")
+
+
+def _validate(model: type[BaseModel], data: Any, sources: SourceMap, fallback: str) -> Any:
+    try:
+        return model.model_validate(data)
+    except ValidationError as exc:
+        raise ConfigError(_format_errors(exc, data, sources, fallback)) from None
+
+
+def resolve(
+    data: dict[str, Any],
+    sources: SourceMap,
+    *,
+    origin: str,
+    path: Path | None,
+    registry: Registry | None = None,
+) -> ResolvedExperiment:
+    """Validate raw experiment data (after extends and overrides) and resolve its conditions."""
+    if registry is None:
+        plugins = data.get("plugins")
+        if plugins is not None:
+            if not isinstance(plugins, list) or not all(isinstance(p, str) for p in plugins):
+                raise ConfigError(
+                    f"{sources.get(('plugins',), origin)}: plugins: expected a list of names"
+                )
+            try:
+                registry = get_registry(plugins, selected_by=sources.get(("plugins",), origin))
+            except PluginError as exc:
+                raise ConfigError(f"{sources.get(('plugins',), origin)}: plugins: {exc}") from None
+        else:
+            registry = get_registry()
+    models = build_models(registry)
+    if isinstance(data.get("conditions"), dict):
+        # a condition set to null is left out (one inherited through extends:, say)
+        data = {
+            **data,
+            "conditions": {k: v for k, v in data["conditions"].items() if v is not None},
+        }
+    _check_types(data, registry, sources, origin)
+    config = _validate(models.experiment, data, sources, origin)
+    if config.name is None:
+        config = config.model_copy(update={"name": path.stem if path else "experiment"})
+    if config.feature_sets is not None and config.runs % config.feature_sets:
+        where = sources.get(("feature_sets",), sources.get(("runs",), origin))
+        raise ConfigError(
+            f"{where}: feature_sets: {config.runs} runs cannot be spread evenly over "
+            f"{config.feature_sets} feature sets (runs must be a multiple of feature_sets)"
+        )
+    base_agent = data.get("agent", {})
+    conditions: dict[str, Any] = {}
+    condition_sources: dict[str, SourceMap] = {}
+    raw_conditions = data.get("conditions") or {"default": {}}
+    for name, overrides in raw_conditions.items():
+        where = sources.get(("conditions", name), origin)
+        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
+            raise ConfigError(f"{where}: conditions: name {name!r} must be letters, digits, - or _")
+        if not isinstance(overrides, dict):
+            raise ConfigError(f"{where}: conditions.{name}: expected a mapping of overrides")
+        expanded, exp_sources = _expand_dotted(overrides, sources, ("conditions", name))
+        bad = [k for k in expanded if k != "agent"]
+        if bad:
+            raise ConfigError(
+                f"{where}: conditions.{name}: a condition may only override keys under 'agent' "
+                f"(got {', '.join(bad)})"
+            )
+        agent_sources: SourceMap = {p[1:]: s for p, s in sources.items() if p[:1] == ("agent",)}
+        cond_sources = {p[1:]: s for p, s in exp_sources.items() if p[:1] == ("agent",)}
+        merged = deep_merge(
+            copy.deepcopy(base_agent), expanded.get("agent", {}), agent_sources, cond_sources
+        )
+        _check_types({"agent": merged}, registry, _prefix(agent_sources, ("agent",)), where)
+        condition_sources[name] = {
+            **_prefix(agent_sources, ("agent",)),
+            (): sources.get(("agent",), where),
+        }
+        try:
+            conditions[name] = models.agent.model_validate(merged)
+        except ValidationError as exc:
+            message = _format_errors(
+                exc, merged, agent_sources, where, ("agent",), f" (in condition {name!r})"
+            )
+            raise ConfigError(message) from None
+    return ResolvedExperiment(
+        config=config,
+        conditions=conditions,
+        registry=registry,
+        path=path,
+        raw=data,
+        sources=condition_sources,
+        origin=origin,
+    )
+
+
+def load_experiment(
+    path: str | Path,
+    overrides: Sequence[str] = (),
+    *,
+    registry: Registry | None = None,
+) -> ResolvedExperiment:
+    """Load, merge, override and validate an experiment file."""
+    path = Path(path)
+    data, sources = _load_with_extends(path)
+    for assignment in overrides:
+        data = apply_override(data, sources, assignment)
+    return resolve(data, sources, origin=str(path), path=path, registry=registry)
+
+
+def config_hash(data: Any) -> str:
+    """A short stable hash of JSON-able data (used to name shared feature sets)."""
+    blob = json.dumps(data, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def dump_yaml(data: Any) -> str:
+    return yaml.safe_dump(data, sort_keys=False)

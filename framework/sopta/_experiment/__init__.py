@@ -1,0 +1,1 @@
+"""The experiment: the driver, its jobs, the results store, summaries and statistics."""

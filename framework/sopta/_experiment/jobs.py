@@ -1,0 +1,407 @@
+"""The jobs of an experiment: module-level functions, so they travel to worker processes and Ray
+tasks, and depend only on the config and a seed.
+
+1. feature jobs: one per feature set -- explore and train the feature learner, save it;
+   conditions whose world, explorer and feature learner are identical share it (the paper used
+   the same feature set for both conditions). When a condition's options use a control law
+   that learns from the walk (``LearnedControlLaw``), the walk's transitions are recorded, the
+   law is fitted on them once the features are learned, and saved beside the features:
+   ``features/<hash>/set-<k>.law-<key>.npz`` (``key``: the hash of the law's config), its fit
+   report inside the feature set's report;
+2. task jobs: one per (condition, run) -- load the features (and fitted laws), learn the task
+   for ``episodes`` episodes, log every episode, evaluate greedily, save the policy.
+
+A job writes only into its own attempt (temporary feature and law files, an attempt directory)
+and returns the sha256 of what it wrote; the driver, which holds the results directory's lock,
+checks and commits it (see ``_store``). A failing job says which job it was.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._analysis.diagnostics import feature_quality
+from .._base.errors import SoptaError
+from .._config.models import build_models, config_hash
+from .._config.registry import Registry, get_registry
+from .._runtime.agent import (
+    build_agent,
+    build_world,
+    learn_features,
+    learned_laws,
+    run_episode,
+    seeds_for,
+)
+from .._runtime.experience import TransitionRecorder
+from .._runtime.interfaces import BuildContext, FeatureLearner
+from .._runtime.options import LearnedControlLaw
+from .preflight import verify_input_digests
+from .store import EpisodeLog, ResultsStore, file_sha256, read_json, write_json
+
+__all__ = [
+    "FeatureJob",
+    "TaskJob",
+    "feature_hash",
+    "feature_job",
+    "feature_set_of",
+    "law_file",
+    "law_key",
+    "load_features",
+    "load_fitted_laws",
+    "task_job",
+]
+
+
+#: mixed into the feature seed for the feature-quality probe
+_PROBE_STREAM = 0x9B0BE
+
+
+def feature_hash(agent: dict[str, Any]) -> str:
+    """Identity of a feature set: the parts of an agent that learning the features depends on."""
+    return config_hash({k: agent[k] for k in ("world", "explorer", "feature_learner")})
+
+
+def feature_set_of(run: int, runs: int, feature_sets: int | None) -> int:
+    """The feature set task run ``run`` uses: runs are spread over the sets in contiguous
+    blocks of ``runs / feature_sets`` (set k serves runs k*b .. k*b+b-1); with one feature set
+    per run (``feature_sets`` None) run r uses set r."""
+    if feature_sets is None:
+        return run
+    return run // (runs // feature_sets)
+
+
+def law_key(law: dict[str, Any]) -> str:
+    """Identity of a fitted control law within a feature set: the hash of its config."""
+    return config_hash(law)
+
+
+def law_name(key: str) -> str:
+    """The suffix of a fitted law's file beside its feature set's (``set-<k>.<suffix>``)."""
+    return f"law-{key}.npz"
+
+
+def law_file(store: ResultsStore, feature_hash: str, feature_set: int, key: str) -> Path:
+    return store.feature_companion_file(feature_hash, feature_set, law_name(key))
+
+
+@dataclass(frozen=True)
+class FeatureJob:
+    """Learn feature set ``feature_set``: its seeds are those of run ``feature_set``, so that with
+    one feature set per run the numbers are those of the run's own features."""
+
+    out: str
+    feature_hash: str
+    feature_set: int
+    seed: int
+    agent: dict[str, Any]
+    config_dir: str
+    plugins: list[str] | None
+    #: names this try's temporary feature file; committed by the driver
+    attempt: str = ""
+    #: sha256 of the input files (maps, ...), re-checked before the job reads them
+    inputs: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: the conditions that use this feature set (for messages)
+    conditions: tuple[str, ...] = ()
+    #: control-law configs of every condition sharing this feature set (those that learn from
+    #: the walk are fitted here)
+    laws: tuple[dict[str, Any], ...] = ()
+
+    @property
+    def label(self) -> str:
+        used = f", used by {', '.join(self.conditions)}" if self.conditions else ""
+        return f"feature job (features {self.feature_hash}, feature set {self.feature_set}{used})"
+
+
+@dataclass(frozen=True)
+class TaskJob:
+    out: str
+    condition: str
+    feature_hash: str
+    run: int
+    seed: int
+    episodes: int
+    final_window: int
+    greedy: bool
+    feature_set: int
+    agent: dict[str, Any]
+    config_dir: str
+    plugins: list[str] | None
+    #: names this try's attempt directory; committed by the driver
+    attempt: str = ""
+    inputs: dict[str, dict[str, str]] = field(default_factory=dict)
+    #: a greedy episode after every this many training episodes (None: only at the end)
+    greedy_every: int | None = None
+
+    @property
+    def label(self) -> str:
+        return f"task job (condition {self.condition!r}, run {self.run})"
+
+
+def _worker_setup(job: FeatureJob | TaskJob) -> tuple[Registry, Any]:
+    verify_input_digests(job.inputs, "while the experiment was running")
+    registry = get_registry(job.plugins)
+    agent_config = build_models(registry).agent.model_validate(job.agent)
+    return registry, agent_config
+
+
+def _named(job: FeatureJob | TaskJob, run: Any) -> dict[str, Any]:
+    """Run a job; any failure says which job it was (every runner shows this message)."""
+    try:
+        return dict(run(job))
+    except SoptaError as exc:
+        raise SoptaError(f"{job.label}: {exc}") from exc
+    except Exception as exc:
+        raise SoptaError(f"{job.label}: {type(exc).__name__}: {exc}") from exc
+
+
+def load_features(registry: Registry, agent_config: Any, path: Path) -> FeatureLearner:
+    component = registry.get("feature_learner", agent_config.feature_learner.type)
+    if component.spec.load is None:
+        raise SoptaError(f"feature learner {component.name!r} cannot load saved features")
+    features = component.spec.load(path)
+    if not isinstance(features, FeatureLearner):
+        raise SoptaError(f"{path}: loading did not give a FeatureLearner")
+    return features
+
+
+def _laws_to_fit(
+    registry: Registry, laws: tuple[dict[str, Any], ...], config_dir: Path, seed: int
+) -> dict[str, LearnedControlLaw]:
+    """The learned control laws among ``laws``, built, by key."""
+    learned: dict[str, LearnedControlLaw] = {}
+    for law in laws:
+        model = registry.get("control_law", law["type"]).spec.config_model.model_validate(law)
+        built = registry.build("control_law", model, BuildContext(config_dir=config_dir, seed=seed))
+        if isinstance(built, LearnedControlLaw):
+            learned[law_key(law)] = built
+    return learned
+
+
+def _recorder_for(laws: dict[str, LearnedControlLaw]) -> TransitionRecorder | None:
+    if not laws:
+        return None
+    wanted = [law.max_transitions for law in laws.values()]
+    return TransitionRecorder(None if None in wanted else max(w for w in wanted if w))
+
+
+def feature_job(job: FeatureJob) -> dict[str, Any]:
+    """Explore and train the feature learner; save it to this attempt's file."""
+    return _named(job, _feature_job)
+
+
+def _feature_job(job: FeatureJob) -> dict[str, Any]:
+    registry, agent_config = _worker_setup(job)
+    store = ResultsStore(Path(job.out))
+    seeds = seeds_for(job.seed, job.feature_set)
+    start = time.perf_counter()
+    laws = _laws_to_fit(registry, job.laws, Path(job.config_dir), seeds["features"])
+    recorder = _recorder_for(laws)
+    features, report = learn_features(
+        agent_config, registry, Path(job.config_dir), seeds["features"], recorder=recorder
+    )
+    if job.attempt:
+        target = store.feature_attempt_file(job.feature_hash, job.feature_set, job.attempt)
+    else:
+        target = store.feature_file(job.feature_hash, job.feature_set)
+    features.save(target)
+    fits: dict[str, Any] = {}
+    companions: dict[str, str] = {}
+    for key, law in laws.items():
+        assert recorder is not None
+        fit_start = time.perf_counter()
+        # a generator of its own per law: fitting one law never changes another's numbers
+        rng = np.random.default_rng([seeds["features"], int(key[:8], 16)])
+        fit = law.fit(recorder.transitions(), features, rng)
+        path = store.feature_companion_file(
+            job.feature_hash, job.feature_set, law_name(key), attempt=job.attempt
+        )
+        law.save(path)
+        companions[law_name(key)] = file_sha256(path)
+        fits[key] = {**fit, "fit_wall_s": time.perf_counter() - fit_start}
+    # the features as a map of the world's sensations, probed at random free poses (its own
+    # stream: the probe changes nothing the task runs draw)
+    world = build_world(agent_config, registry, Path(job.config_dir), seeds["features"])
+    quality = feature_quality(
+        world, features, np.random.default_rng([seeds["features"], _PROBE_STREAM])
+    )
+    info = {
+        "feature_set": job.feature_set,
+        "steps": report.steps,
+        "restarts": report.restarts,
+        "collisions": report.collisions,
+        "coverage": report.coverage,
+        "warnings": list(report.warnings),
+        "units": features.n_units,
+        "quantization_error": quality.quantization_error,
+        "units_used": quality.units_used,
+        "probe_samples": quality.samples,
+        "control_law_fits": fits,
+        "companions": companions,
+        "wall_s": time.perf_counter() - start,
+        "sha256": file_sha256(target),
+    }
+    if not job.attempt:
+        write_json(store.feature_report_file(job.feature_hash, job.feature_set), info)
+    return info
+
+
+def task_job(job: TaskJob) -> dict[str, Any]:
+    """Learn the task over the run's features; log, evaluate and save into this attempt's
+    directory, and return the result with the sha256 of every file written."""
+    return _named(job, _task_job)
+
+
+def _task_job(job: TaskJob) -> dict[str, Any]:
+    registry, agent_config = _worker_setup(job)
+    store = ResultsStore(Path(job.out))
+    seeds = seeds_for(job.seed, job.run)
+    start = time.perf_counter()
+    features = load_features(
+        registry, agent_config, store.feature_file(job.feature_hash, job.feature_set)
+    )
+    agent = build_agent(
+        agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
+    )
+    fits = _load_laws(store, job, agent.options)
+    attempt = job.attempt or "direct"
+    run_dir = store.begin_run(job.condition, job.run, attempt)
+    rng = np.random.default_rng(seeds["world"])
+    returns = []
+    files: dict[str, str] = {}
+    curve = _GreedyCurve(job.greedy_every, seeds["evaluation"], start)
+    with EpisodeLog(run_dir / "episodes.csv") as log:
+        for episode in range(job.episodes):
+            record = run_episode(agent, rng, episode=episode)
+            returns.append(record.ret)
+            log.append(record.row())
+            curve.after(episode + 1, agent)
+    files["episodes.csv"] = log.sha256
+    greedy: dict[str, Any] | None = None
+    if job.greedy:
+        record = run_episode(
+            agent, np.random.default_rng(seeds["evaluation"]), learn=False, record=True
+        )
+        greedy = {
+            "ret": record.ret,
+            "reached_goal": record.reached_goal,
+            "decisions": record.decisions,
+            "steps": record.steps,
+            "collisions": record.collisions,
+            "peeks": record.peeks,
+        }
+        write_json(
+            run_dir / "greedy.json",
+            {
+                **greedy,
+                "trajectory": record.trajectory,
+                "option_starts": record.option_starts,
+                "options": record.option_names,
+                "winners": record.winners,
+            },
+        )
+        files["greedy.json"] = file_sha256(run_dir / "greedy.json")
+    suffix = getattr(agent.learner, "file_suffix", ".npz")
+    agent.learner.save(run_dir / f"policy{suffix}")
+    files[f"policy{suffix}"] = file_sha256(run_dir / f"policy{suffix}")
+    if agent.causal_map is not None:
+        agent.causal_map.save(run_dir / "causal_map.npz")
+        files["causal_map.npz"] = file_sha256(run_dir / "causal_map.npz")
+    window = returns[-job.final_window :]
+    result = {
+        "condition": job.condition,
+        "run": job.run,
+        "episodes": job.episodes,
+        "feature_set": job.feature_set,
+        "final_return": float(np.mean(window)),
+        "greedy": greedy,
+        "control_law_fits": fits,
+        "greedy_curve": curve.as_dict(),
+        "wall_s": time.perf_counter() - start,
+        "episodes_rows": log.rows,
+        "files": files,
+    }
+    if not job.attempt:
+        store.commit_run(job.condition, job.run, attempt, result)
+    return result
+
+
+class _GreedyCurve:
+    """Greedy episodes during training: after every ``every`` training episodes one episode
+    of the greedy policy, from a generator of its own per evaluation (so it changes no
+    training number: it learns nothing, records nothing in the causal map, and the training
+    episodes re-seed the world at their own reset); when it first reached the goal, in
+    training episodes and wall-clock seconds since the task job started."""
+
+    def __init__(self, every: int | None, seed: int, start: float) -> None:
+        self.every, self.seed, self.start = every, seed, start
+        self.points: list[dict[str, Any]] = []
+        self.first_episode: int | None = None
+        self.first_wall_s: float | None = None
+
+    def after(self, episodes: int, agent: Any) -> None:
+        if self.every is None or episodes % self.every:
+            return
+        record = run_episode(agent, np.random.default_rng([self.seed, episodes]), learn=False)
+        self.points.append(
+            {
+                "episodes": episodes,
+                "reached_goal": record.reached_goal,
+                "decisions": record.decisions,
+                "steps": record.steps,
+            }
+        )
+        if record.reached_goal and self.first_episode is None:
+            self.first_episode = episodes
+            self.first_wall_s = time.perf_counter() - self.start
+
+    def as_dict(self) -> dict[str, Any] | None:
+        if self.every is None:
+            return None
+        return {
+            "every": self.every,
+            "points": self.points,
+            "first_goal_episode": self.first_episode,
+            "first_goal_wall_s": self.first_wall_s,
+        }
+
+
+def _load_laws(store: ResultsStore, job: TaskJob, options: list[Any]) -> dict[str, Any]:
+    return load_fitted_laws(
+        store, job.agent, job.feature_hash, job.feature_set, options, job.condition
+    )
+
+
+def load_fitted_laws(
+    store: ResultsStore,
+    agent: dict[str, Any],
+    feature_hash: str,
+    feature_set: int,
+    options: list[Any],
+    condition: str,
+) -> dict[str, Any]:
+    """Restore every learned control law of the options from the feature set's fitted file;
+    return their fit reports (from the feature set's report) by key."""
+    fits: dict[str, Any] = {}
+    laws = agent["actions"].get("laws", [])
+    learned = learned_laws(options)
+    if not learned:
+        return fits
+    report = read_json(store.feature_report_file(feature_hash, feature_set))
+    for index, law in learned:
+        key = law_key(laws[index])
+        path = law_file(store, feature_hash, feature_set, key)
+        if not path.is_file():
+            raise SoptaError(
+                f"{path}: control law {laws[index]['type']!r} of condition {condition!r} "
+                "was not fitted with the features of this run (the feature set was learned "
+                "without it); rerun into a new --out"
+            )
+        law.load(path)
+        if key not in fits:
+            fits[key] = (report.get("control_law_fits") or {}).get(key)
+    return fits

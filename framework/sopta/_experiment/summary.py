@@ -1,0 +1,148 @@
+"""``summary.json``: the aggregate of an experiment's complete runs, and its printed form."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .._base.errors import SoptaError
+from .store import ResultsStore, finite_json, read_json
+
+__all__ = ["format_summary", "summarize_store"]
+
+
+def summarize_store(
+    store: ResultsStore,
+    name: str,
+    conditions: Sequence[str],
+    runs: int,
+    final_window: int,
+    wall_s: float,
+    feature_sets: int | None = None,
+) -> dict[str, Any]:
+    """Every condition pooled over its runs and, with ``feature_sets: K``, per feature set
+    under ``conditions.NAME.feature_sets.K`` with the same fields."""
+    out: dict[str, Any] = {"experiment": name, "wall_s": wall_s, "conditions": {}}
+    for condition in conditions:
+        records = [_run_record(store, condition, run, final_window) for run in range(runs)]
+        entry = _aggregate(records)
+        if feature_sets is not None:
+            size = runs // feature_sets
+            entry["feature_sets"] = {
+                str(k): _aggregate(records[k * size : (k + 1) * size]) for k in range(feature_sets)
+            }
+        out["conditions"][condition] = entry
+    return dict(finite_json(out))
+
+
+def _run_record(store: ResultsStore, condition: str, run: int, final_window: int) -> dict[str, Any]:
+    """What the summary needs of one complete run."""
+    if not store.run_done(condition, run):
+        raise SoptaError(f"{store.run_dir(condition, run)}: run is not complete")
+    log = store.read_episodes(condition, run)
+    result = read_json(store.result_file(condition, run))
+    episodes = len(log["ret"])
+    return {
+        "episodes": episodes,
+        "peeks": float(log["peeks"].mean()) if episodes else 0.0,
+        "final_return": float(log["ret"][-final_window:].mean()),
+        "final_goal_share": float(log["reached_goal"][-final_window:].mean()),
+        "greedy_curve": result.get("greedy_curve"),
+        "greedy": result.get("greedy"),
+    }
+
+
+def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Pool run records: the final return's statistics, the share of the last training
+    episodes that reached the goal, and the greedy episodes."""
+    from .stats import summarize
+
+    finals = [r["final_return"] for r in records]
+    greedy = [r["greedy"] for r in records if r["greedy"] is not None]
+    reached = [g for g in greedy if g["reached_goal"]]
+    return {
+        "runs": len(records),
+        "episodes": records[-1]["episodes"] if records else 0,
+        "final_return": summarize(np.array(finals)),
+        "final_returns": finals,
+        "final_goal_share": float(np.mean([r["final_goal_share"] for r in records])),
+        # lookahead calls per training episode, mean over the runs: the price of peeking
+        "peeks_per_episode": float(np.mean([r["peeks"] for r in records])) if records else None,
+        "greedy": {
+            "reached_goal": float(np.mean([bool(g["reached_goal"]) for g in greedy]))
+            if greedy
+            else None,
+            "decisions_to_goal": float(np.median([g["decisions"] for g in reached]))
+            if reached
+            else None,
+            "steps_to_goal": float(np.median([g["steps"] for g in reached])) if reached else None,
+        },
+        **_curve_summary([r["greedy_curve"] for r in records if r.get("greedy_curve")]),
+    }
+
+
+def _curve_summary(curves: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """With ``evaluation.greedy_every``: the share of runs whose greedy policy reached the goal
+    during training, and the median training episodes and wall seconds until it first did
+    (over those runs)."""
+    if not curves:
+        return {}
+    firsts = [c for c in curves if c["first_goal_episode"] is not None]
+    return {
+        "greedy_during_training": {
+            "every": curves[0]["every"],
+            "runs_reaching_goal": len(firsts) / len(curves),
+            "first_goal_episode": float(np.median([c["first_goal_episode"] for c in firsts]))
+            if firsts
+            else None,
+            "first_goal_wall_s": float(np.median([c["first_goal_wall_s"] for c in firsts]))
+            if firsts
+            else None,
+        }
+    }
+
+
+def _num(value: float | None, spec: str = ".1f") -> str:
+    return "n/a" if value is None else format(value, spec)
+
+
+def format_summary(summary: dict[str, Any]) -> str:
+    lines = [f"experiment {summary['experiment']}: wall time {summary['wall_s']:.1f} s"]
+    for name, cond in summary["conditions"].items():
+        lines.append(_condition_line(name, cond, width=12))
+        for k, entry in cond.get("feature_sets", {}).items():
+            lines.append(_condition_line(f"feature set {k}", entry, width=16))
+    return "\n".join(lines)
+
+
+def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
+    fr = cond["final_return"]
+    greedy = cond["greedy"]
+    reach = greedy["reached_goal"]
+    reach_text = f"{100 * reach:.0f}%" if reach is not None else "n/a"
+    lo, hi = fr["ci95"]
+    text = (
+        f"  {name:>{width}s}: final return {_num(fr['mean'])} +- {_num(fr['se'])} "
+        f"(95% CI {_num(lo)}..{_num(hi)}) over {cond['runs']} runs; "
+    )
+    share = cond.get("final_goal_share")
+    if share is not None:
+        text += f"{100 * share:.0f}% of the final episodes reach the goal; "
+    text += f"greedy policy reaches the goal in {reach_text} of runs"
+    if greedy["decisions_to_goal"] is not None:
+        text += (
+            f", median {greedy['decisions_to_goal']:.0f} decisions / "
+            f"{greedy['steps_to_goal']:.0f} steps"
+        )
+    if cond.get("peeks_per_episode"):
+        text += f"; {cond['peeks_per_episode']:.0f} peeks/episode"
+    during = cond.get("greedy_during_training")
+    if during is not None and during["first_goal_episode"] is not None:
+        text += (
+            f"; greedy first reaches it after a median {during['first_goal_episode']:.0f} "
+            f"episodes ({during['first_goal_wall_s']:.1f} s) in "
+            f"{100 * during['runs_reaching_goal']:.0f}% of runs"
+        )
+    return text

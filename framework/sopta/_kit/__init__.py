@@ -1,0 +1,1 @@
+"""The plugin author's kit behind sopta.testing: conformance checks and fakes."""

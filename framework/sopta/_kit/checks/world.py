@@ -1,0 +1,314 @@
+"""``check_world``: the contract of :class:`sopta.World`, one check per sentence."""
+
+from __future__ import annotations
+
+import tempfile
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..._runtime.interfaces import BuildContext, Sensor, Step, World
+from ._core import Maker, Skip, expect, expect_built, expect_soptaerror
+
+__all__ = ["world_checks"]
+
+
+def _is_observation(value: Any, size: int) -> str | None:
+    if not isinstance(value, np.ndarray):
+        return f"a {type(value).__name__}, not a numpy array"
+    if value.dtype != np.float64 or value.shape != (size,):
+        return f"an array of dtype {value.dtype} and shape {value.shape}, not float64 ({size},)"
+    if not np.all(np.isfinite(value)):
+        return "an array with NaN or infinite values"
+    return None
+
+
+def _refused(call: Callable[[int], object], action: int, what: str) -> str | None:
+    return expect_soptaerror(lambda: call(action), what)
+
+
+def _is_bool(value: Any) -> bool:
+    return isinstance(value, (bool, np.bool_))
+
+
+class _WorldChecks:
+    def __init__(self, make: Maker, *, seed: int, steps: int, deterministic: bool) -> None:
+        self.make = make
+        self.seed = seed
+        self.steps = steps
+        self.deterministic = deterministic
+
+    def fresh(self) -> World:
+        world = self.make(BuildContext(seed=self.seed))
+        expect_built(world, World)
+        return world
+
+    def rng(self) -> np.random.Generator:
+        return np.random.default_rng(self.seed)
+
+    def walk(self, world: World, rng: np.random.Generator) -> Iterator[tuple[int, Step]]:
+        """``steps`` random actions of the task, resetting when an episode ends."""
+        world.reset(rng)
+        actions = rng.integers(0, world.n_actions, size=self.steps)
+        for action in actions.tolist():
+            step = world.step(action)
+            yield action, step
+            if isinstance(step, Step) and step.done:
+                world.reset(rng)
+
+    # -- checks -------------------------------------------------------------------------------
+    def attributes(self) -> None:
+        world = self.fresh()
+        names = world.action_names
+        expect(
+            isinstance(names, tuple) and names and all(isinstance(n, str) for n in names),
+            f"World.action_names must be a non-empty tuple of str; got {names!r}",
+        )
+        expect(world.n_actions == len(names), "World.n_actions must be len(action_names)")
+        expect(isinstance(world.sensor, Sensor), "World.sensor must be a sopta.Sensor")
+        size = world.sensor.size
+        expect(isinstance(size, int) and size >= 1, f"Sensor.size must be an int >= 1; got {size}")
+        expect(world.observation_size == size, "World.observation_size must be the sensor's size")
+        angles = world.sensor.angles
+        expect(
+            angles is None or np.asarray(angles).shape == (size,),
+            f"Sensor.angles must be None or of shape ({size},); got {angles!r}",
+        )
+
+    def reset(self) -> None:
+        world = self.fresh()
+        first = world.reset(self.rng())
+        problem = _is_observation(first, world.observation_size)
+        expect(problem is None, f"World.reset(rng) returned {problem}")
+        expect(
+            np.array_equal(first, world.observe()),
+            "World.observe() right after reset(rng) differs from the observation reset returned",
+        )
+        pose = world.pose
+        expect(
+            isinstance(pose, np.ndarray) and pose.shape == (3,) and np.all(np.isfinite(pose)),
+            f"World.pose must be a finite array (x, y, theta) of shape (3,); got {pose!r}",
+        )
+
+    def reset_is_seeded(self) -> None:
+        if not self.deterministic:
+            raise Skip("the world is not deterministic (deterministic=False)")
+        # several episodes from one generator: a small world may draw the same random start
+        # twice by chance, five times in a row it practically never does
+        runs = []
+        for _ in range(2):
+            world = self.fresh()
+            rng = self.rng()
+            starts, trace = [], []
+            for _episode in range(5):
+                starts.append(world.reset(rng, random_start=True))
+                trace += [(action, step) for action, step in self.walk(world, rng)]
+            runs.append((world.pose, starts, trace))
+        (pose_a, start_a, trace_a), (pose_b, start_b, trace_b) = runs
+        expect(
+            all(np.array_equal(a, b) for a, b in zip(start_a, start_b, strict=True)),
+            "World.reset(rng, random_start=True) with generators of the same seed gave "
+            "different observations",
+        )
+        for i, ((_, a), (_, b)) in enumerate(zip(trace_a, trace_b, strict=True)):
+            same = (
+                np.array_equal(a.observation, b.observation)
+                and a.reward == b.reward
+                and (a.terminated, a.truncated, a.collided)
+                == (b.terminated, b.truncated, b.collided)
+            )
+            expect(same, f"two worlds with the same seed and actions differ at step {i}")
+        expect(np.array_equal(pose_a, pose_b), "two worlds with the same seed end at other poses")
+
+    def step_fields(self) -> None:
+        world = self.fresh()
+        size = world.observation_size
+        for i, (action, step) in enumerate(self.walk(world, self.rng())):
+            where = f"World.step({action}) (step {i})"
+            expect(isinstance(step, Step), f"{where} returned a {type(step).__name__}, not a Step")
+            problem = _is_observation(step.observation, size)
+            expect(problem is None, f"{where} gave an observation that is {problem}")
+            expect(
+                isinstance(step.reward, (float, int, np.floating)) and np.isfinite(step.reward),
+                f"{where} gave a reward that is not a finite number: {step.reward!r}",
+            )
+            flags = (step.terminated, step.truncated, step.collided)
+            expect(all(_is_bool(f) for f in flags), f"{where} flags are not bools: {flags!r}")
+            expect(
+                not (step.terminated and step.truncated),
+                f"{where} is both terminated and truncated (the goal wins over the step cap)",
+            )
+            if not step.done:
+                expect(
+                    np.array_equal(step.observation, world.observe()),
+                    f"World.observe() after {where} differs from the Step's observation",
+                )
+
+    def observations_are_fresh(self) -> None:
+        world = self.fresh()
+        observation = world.reset(self.rng())
+        kept = world.observe().copy()
+        observation += 1.0
+        expect(
+            np.array_equal(world.observe(), kept),
+            "changing the array World.reset returned changed the world's later observations "
+            "(return a fresh array)",
+        )
+        seen = world.observe()
+        seen += 1.0
+        expect(np.array_equal(world.observe(), kept), "World.observe() returned a shared array")
+        peeked = world.peek(0)
+        peeked += 1.0
+        expect(np.array_equal(world.observe(), kept), "World.peek() returned a shared array")
+        pose = world.pose
+        before = pose.copy()
+        pose += 1.0
+        expect(np.array_equal(world.pose, before), "World.pose must return a copy")
+        step = world.step(0)
+        held = step.observation.copy()
+        world.reset(self.rng())
+        expect(
+            np.array_equal(step.observation, held),
+            "a Step's observation changed after a later call (return a fresh array)",
+        )
+
+    def peek_changes_nothing(self) -> None:
+        world = self.fresh()
+        world.reset(self.rng())
+        for action in range(world.n_actions):
+            pose, observation = world.pose, world.observe()
+            peeked = world.peek(action)
+            problem = _is_observation(peeked, world.observation_size)
+            expect(problem is None, f"World.peek({action}) returned {problem}")
+            expect(
+                np.array_equal(world.pose, pose) and np.array_equal(world.observe(), observation),
+                f"World.peek({action}) moved the robot or changed what it observes",
+            )
+            if self.deterministic:
+                moved, _ = world.move(action)
+                expect(
+                    np.allclose(moved, peeked, rtol=0.0, atol=1e-9),
+                    f"World.peek({action}) differs from the observation World.move({action}) "
+                    f"then gives (largest difference {np.abs(moved - peeked).max():.3g})",
+                )
+                world.place(pose)
+
+    def move(self) -> None:
+        world = self.fresh()
+        world.reset(self.rng())
+        actions = self.rng().integers(0, world.n_actions, size=self.steps)
+        for action in actions.tolist():
+            before = world.pose
+            result = world.move(action)
+            expect(
+                isinstance(result, tuple) and len(result) == 2,
+                f"World.move({action}) must return (observation, collided); got {result!r}",
+            )
+            observation, collided = result
+            problem = _is_observation(observation, world.observation_size)
+            expect(problem is None, f"World.move({action}) gave an observation that is {problem}")
+            expect(_is_bool(collided), f"World.move({action}) collided flag is {collided!r}")
+            if collided:
+                expect(
+                    np.allclose(world.pose[:2], before[:2]),
+                    f"World.move({action}) collided but the robot's position changed (a "
+                    "colliding move is undone)",
+                )
+
+    def place_then_observe(self) -> None:
+        world = self.fresh()
+        first = world.sample_free_pose(self.rng())
+        again = world.sample_free_pose(self.rng())
+        expect(
+            isinstance(first, np.ndarray) and first.shape == (3,) and np.all(np.isfinite(first)),
+            f"World.sample_free_pose(rng) must give a finite (3,) array; got {first!r}",
+        )
+        if self.deterministic:
+            expect(
+                np.array_equal(first, again),
+                "World.sample_free_pose with generators of the same seed gave different poses",
+            )
+        observation = world.place(first)
+        problem = _is_observation(observation, world.observation_size)
+        expect(problem is None, f"World.place(pose) returned {problem}")
+        expect(
+            np.allclose(world.pose, first),
+            f"after World.place({first.tolist()}) the pose is {world.pose.tolist()}",
+        )
+        expect(
+            np.array_equal(observation, world.observe()),
+            "World.place(pose) returned another observation than World.observe() gives there",
+        )
+
+    def coverage(self) -> None:
+        world = self.fresh()
+        rng = self.rng()
+        world.reset(rng)
+        positions = [world.pose[:2]]
+        for _ in range(min(self.steps, 50)):
+            world.move(int(rng.integers(world.n_actions)))
+            positions.append(world.pose[:2])
+        visited = np.array(positions, dtype=np.float64)
+        share = world.coverage(visited)
+        expect(
+            isinstance(share, (float, np.floating)) and 0.0 <= share <= 1.0,
+            f"World.coverage(positions) must be a float in [0, 1]; got {share!r}",
+        )
+        more = world.coverage(np.concatenate([visited, visited]))
+        expect(more == share, "World.coverage changed when the same positions were repeated")
+
+    def refuses_bad_actions(self) -> None:
+        world = self.fresh()
+        world.reset(self.rng())
+        problems = []
+        calls: dict[str, Callable[[int], object]] = {
+            "step": world.step,
+            "move": world.move,
+            "peek": world.peek,
+        }
+        for bad in (world.n_actions, -1):
+            for name, call in calls.items():
+                problems.append(_refused(call, bad, f"World.{name}({bad})"))
+        found = [p for p in problems if p is not None]
+        expect(not found, "; ".join(found) + f" (actions are 0..{world.n_actions - 1})")
+
+    def render(self, enabled: bool) -> Callable[[], None]:
+        def check() -> None:
+            if not enabled:
+                raise Skip("render=False")
+            world = self.fresh()
+            world.reset(self.rng())
+            with tempfile.TemporaryDirectory() as tmp:
+                target = Path(tmp) / "world.png"
+                try:
+                    world.render(target, trajectory=np.array([world.pose]), title="check")
+                except NotImplementedError:
+                    raise Skip("World.render is not implemented") from None
+                expect(target.is_file(), "World.render(path) wrote no file")
+                expect(
+                    target.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n",
+                    "World.render(path) did not write a PNG",
+                )
+
+        return check
+
+
+def world_checks(
+    make: Maker, *, seed: int, steps: int, deterministic: bool, render: bool
+) -> list[tuple[str, Callable[[], None]]]:
+    c = _WorldChecks(make, seed=seed, steps=steps, deterministic=deterministic)
+    return [
+        ("check_world_attributes", c.attributes),
+        ("check_world_reset", c.reset),
+        ("check_world_reset_is_seeded", c.reset_is_seeded),
+        ("check_world_step_fields", c.step_fields),
+        ("check_world_observations_are_fresh", c.observations_are_fresh),
+        ("check_world_peek_changes_nothing", c.peek_changes_nothing),
+        ("check_world_move", c.move),
+        ("check_world_place_then_observe", c.place_then_observe),
+        ("check_world_coverage", c.coverage),
+        ("check_world_refuses_bad_actions", c.refuses_bad_actions),
+        ("check_world_render", c.render(render)),
+    ]
