@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 import sopta
-from sopta._runtime.agent import Agent, run_episode, seeds_for
+from sopta._experiment.assembly import seeds_for
+from sopta._runtime.agent import Agent, run_episode
 from sopta.testing import FakeControlLaw, FakeFeatureLearner, FakeLearner, FakeWorld
 
 

@@ -164,6 +164,85 @@ def test_the_cycle_check_catches_a_lazy_or_type_only_cycle(tmp_path: Path) -> No
     assert cycles(import_graph(package)) == [["pkg._a", "pkg._b", "pkg._c"]]
 
 
+#: the core's rooms, and the rooms each may import: every room imports only what lies below it
+#: (docs/architecture.md draws the same picture). Public modules are rooms of their own.
+ROOMS: dict[str, set[str]] = {
+    "_base": set(),  # errors, input checks, safe state files, warnings, version
+    "figures": set(),  # public: titles that wrap
+    "jobs": {"_base"},  # public: runner helpers
+    "_runtime": {"_base"},  # interfaces, options and their context, causal map, episode loop
+    "kernels": {"_base", "_runtime"},  # public: compiled winner search
+    "_config": {"_base", "_runtime"},  # safe YAML, plugin records and hooks, registry, models
+    "_analysis": {"_base", "_runtime", "figures"},  # statistics, diagnostics, planning, figures
+    "bench": {"_base", "_config", "jobs"},  # public: the benchmark harness
+    "_experiment": {"_base", "_runtime", "_config", "_analysis"},  # driver, jobs, store, ...
+    "_kit": {"_base", "_runtime", "_config", "jobs"},  # conformance checks and fakes
+    "_bench": {"_base", "_runtime", "_config", "_experiment", "bench"},  # sopta bench agent
+    "_cli": {"_base", "_runtime", "_config", "_analysis", "_experiment", "bench"},  # the verbs
+    "testing": {"_base", "_runtime", "_config", "_kit"},  # public: the kit
+    "": {"_base", "_runtime", "_config"},  # sopta/__init__.py: the public API
+}
+
+
+def room_of(module: str) -> str:
+    """``sopta._runtime.agent`` -> ``_runtime``; ``sopta`` -> ``""``."""
+    parts = module.split(".")
+    return parts[1] if len(parts) > 1 else ""
+
+
+def room_violations(graph: dict[str, set[str]], rooms: dict[str, set[str]]) -> list[str]:
+    """Every module outside a known room, and every import from a room into one it may not
+    import, as 'module -> target: why'."""
+    problems = [f"{m}: not in any room of the core" for m in graph if room_of(m) not in rooms]
+    for module, targets in sorted(graph.items()):
+        own = room_of(module)
+        for target in sorted(targets):
+            other = room_of(target)
+            if own in rooms and other != own and other not in rooms[own]:
+                problems.append(f"{module} -> {target}: room {own!r} may not import {other!r}")
+    return problems
+
+
+def test_each_room_of_the_core_imports_only_what_lies_below_it() -> None:
+    assert room_violations(import_graph(ROOT / "framework" / "sopta"), ROOMS) == []
+
+
+def test_every_import_inside_the_core_names_a_module_that_exists() -> None:
+    # a lazy import of a module that moved fails only when its function runs
+    core = ROOT / "framework" / "sopta"
+    modules = set(import_graph(core)) | {"sopta"}
+    problems = []
+    for path in sorted(core.rglob("*.py")):
+        rel = path.relative_to(core.parent)
+        package = list(rel.with_suffix("").parts)[:-1]
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.ImportFrom) or node.module is None:
+                continue  # "from . import name" imports a name or a module: checked on use
+            if node.level:
+                base = package[: len(package) - node.level + 1]
+                target = ".".join([*base, *node.module.split(".")])
+            elif node.module.split(".")[0] == "sopta":
+                target = node.module
+            else:
+                continue
+            if target not in modules:
+                problems.append(f"{path}:{node.lineno}: {target}")
+    assert problems == []
+
+
+def test_the_room_check_catches_an_upward_import_and_a_stray_module() -> None:
+    graph = {
+        "sopta._runtime.agent": {"sopta._config.registry"},  # upwards
+        "sopta._config.registry": {"sopta._runtime.interfaces"},  # downwards: fine
+        "sopta._stray": set(),
+    }
+    problems = room_violations(graph, ROOMS)
+    assert problems == [
+        "sopta._stray: not in any room of the core",
+        "sopta._runtime.agent -> sopta._config.registry: room '_runtime' may not import '_config'",
+    ]
+
+
 def test_plugins_use_no_name_that_moved_out_of_the_top_level() -> None:
     moved = set(sopta.MOVED)
     problems = []

@@ -138,7 +138,7 @@ def test_the_agent_records_every_option_it_executes_in_the_real_world() -> None:
     """Every decision of every training episode reaches the map: executions that ended in a
     state, at the goal, or cut by the step cap add up to the episodes' decisions."""
     from sopta._config.models import load_experiment
-    from sopta._runtime.agent import build_agent, learn_features, seeds_for
+    from sopta._experiment.assembly import build_agent, learn_features, seeds_for
 
     paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
     experiment = load_experiment(paper, ["agent.explorer.steps=3000", "agent.world.max_steps=300"])

@@ -10,7 +10,7 @@ import pytest
 
 import sopta
 from sopta._config.models import load_experiment
-from sopta._runtime.agent import build_agent, learn_features, seeds_for
+from sopta._experiment.assembly import build_agent, learn_features, seeds_for
 from sopta._runtime.options import RepeatLimit, SelfLoopBlocker
 
 PAPER = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"

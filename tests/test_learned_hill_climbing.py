@@ -470,7 +470,7 @@ def test_the_recorder_notes_every_move_and_no_teleport() -> None:
 @pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
 def test_recording_the_walk_does_not_change_it() -> None:
     from sopta._config.models import build_models
-    from sopta._runtime.agent import learn_features
+    from sopta._experiment.assembly import learn_features
 
     registry = sopta.get_registry()
     agent = build_models(registry).agent.model_validate(

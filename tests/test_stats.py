@@ -1,4 +1,4 @@
-"""sopta._experiment.stats against table values and hand-computed examples."""
+"""sopta._analysis.stats against table values and hand-computed examples."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import sopta
-from sopta._experiment.stats import (
+from sopta._analysis.stats import (
     bin_episodes,
     iqm,
     iqm_curve,

@@ -22,8 +22,8 @@ from numpy.typing import ArrayLike
 
 from .._base.errors import SoptaError
 from .._base.state_io import atomic_write_bytes
-from .._experiment.stats import DEFAULT_REPS, FloatArray, iqm_curve, mean_se_curve, moving_average
 from ..figures import fit_titles
+from .stats import DEFAULT_REPS, FloatArray, iqm_curve, mean_se_curve, moving_average
 
 __all__ = ["plot_learning_curves", "plot_prototypes"]
 
@@ -96,7 +96,7 @@ def plot_learning_curves(
         path: the PNG to write (parent directories are created).
         title: a title over both panels.
         smooth: trailing moving-average window in episodes applied to each run before the
-            statistics (:func:`sopta._experiment.stats.moving_average`); 1 (the default) draws
+            statistics (:func:`sopta._analysis.stats.moving_average`); 1 (the default) draws
             the raw per-episode values. When smoothing, the raw per-episode mean is still drawn as a
             faint line.
         reps, seed: bootstrap resamples and seed of the IQM interval.

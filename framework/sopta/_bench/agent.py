@@ -16,7 +16,8 @@ import numpy as np
 from .._config.models import build_models
 from .._config.records import BenchRecord
 from .._config.registry import get_registry
-from .._runtime.agent import build_agent, build_world, learn_features, run_episode, seeds_for
+from .._experiment.assembly import build_agent, build_world, learn_features, seeds_for
+from .._runtime.agent import run_episode
 from ..bench import Rate, ratio_record
 
 #: the paper's agent (configs/paper.yaml states the same values)

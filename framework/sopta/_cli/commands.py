@@ -11,12 +11,12 @@ from typing import Any
 
 import numpy as np
 
-from .._analysis.results_figures import draw_figures
 from .._base.errors import SoptaError
 from .._base.warnings import point_warnings_at
 from .._config.models import ResolvedExperiment, load_experiment
 from .._config.registry import Registry, get_registry
 from .._experiment.driver import run_experiment
+from .._experiment.results_figures import draw_figures
 from .._experiment.store import ResultsStore, read_json
 from .._experiment.summary import format_summary
 
@@ -142,7 +142,7 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
     """The data of ``sopta compare``: each condition's final return (mean, se, ci95), runs and
     greedy statistics (followed, for ``feature_sets: K``, by one row per feature set, marked with
     its ``feature_set``), and the probability of improvement of every pair of conditions."""
-    from .._experiment.stats import probability_of_improvement
+    from .._analysis.stats import probability_of_improvement
 
     rows: list[dict[str, Any]] = []
     finals: dict[str, np.ndarray] = {}

@@ -247,7 +247,7 @@ def _dispatch(args: argparse.Namespace) -> int:
             args.dir, run=args.run, condition=args.condition, out=args.out, as_json=args.json
         )
     if command == "inspect":
-        from .._analysis.inspect import inspect_cli
+        from .inspect import inspect_cli
 
         return inspect_cli(args.dir, as_json=args.json, block=args.block)
     if command == "compare":

@@ -14,13 +14,13 @@ from pathlib import Path
 from typing import Any
 
 from .._analysis.diagnostics import option_statistics
-from .._analysis.inspect import load_causal_map
 from .._analysis.option_graph import plot_option_graph
 from .._base.errors import SoptaError
 from .._config.models import build_models
 from .._config.registry import get_registry
+from .._experiment.assembly import build_world
+from .._experiment.jobs import load_causal_map
 from .._experiment.store import ResultsStore, finite_json, read_json
-from .._runtime.agent import build_world
 from .._runtime.causal_map import CausalMap
 from .._runtime.options import option_names
 

@@ -15,14 +15,13 @@ from typing import Any
 
 import numpy as np
 
-from .._analysis.inspect import load_causal_map
 from .._analysis.planning import CausalMapPlanner
 from .._base.errors import SoptaError
 from .._config.models import build_models
 from .._config.registry import Registry, get_registry
-from .._experiment.jobs import feature_hash, load_features, load_fitted_laws
+from .._experiment.assembly import build_options, build_world, seeds_for
+from .._experiment.jobs import feature_hash, load_causal_map, load_features, load_fitted_laws
 from .._experiment.store import ResultsStore, finite_json, read_json
-from .._runtime.agent import build_options, build_world, seeds_for
 from .._runtime.options import OptionContext, RepeatLimit, SelfLoopBlocker
 from .map import conditions_with_options
 

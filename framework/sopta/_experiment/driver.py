@@ -19,7 +19,6 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .._analysis.results_figures import draw_figures
 from .._base.errors import SoptaError
 from .._base.version import __version__
 from .._config.models import ResolvedExperiment, config_hash, dump_yaml
@@ -36,6 +35,7 @@ from .jobs import (
 )
 from .preflight import check_experiment, input_digests
 from .progress import Progress
+from .results_figures import draw_figures
 from .store import ResultsStore, read_json, write_json
 from .summary import summarize_store
 

@@ -29,17 +29,11 @@ from .._analysis.diagnostics import feature_quality
 from .._base.errors import SoptaError
 from .._config.models import build_models, config_hash
 from .._config.registry import Registry, get_registry
-from .._runtime.agent import (
-    build_agent,
-    build_world,
-    learn_features,
-    learned_laws,
-    run_episode,
-    seeds_for,
-)
+from .._runtime.agent import learned_laws, run_episode
 from .._runtime.experience import TransitionRecorder
 from .._runtime.interfaces import BuildContext, FeatureLearner
 from .._runtime.options import LearnedControlLaw
+from .assembly import build_agent, build_world, learn_features, seeds_for
 from .preflight import verify_input_digests
 from .store import EpisodeLog, ResultsStore, file_sha256, read_json, write_json
 
@@ -374,6 +368,22 @@ def _load_laws(store: ResultsStore, job: TaskJob, options: list[Any]) -> dict[st
     return load_fitted_laws(
         store, job.agent, job.feature_hash, job.feature_set, options, job.condition
     )
+
+
+def load_causal_map(registry: Registry, path: Path) -> Any:
+    """Load a saved causal map with the loader of the plugin that wrote it."""
+    from .._base.state_io import load_state
+    from .._runtime.causal_map import CausalMap
+
+    _, meta = load_state(path, kind="causal_map")
+    name = str(meta["sopta_component"])
+    component = registry.get("causal_map", name)
+    if component.spec.load is None:
+        raise SoptaError(f"{path}: causal map {name!r} cannot be loaded (its plugin has no loader)")
+    causal_map = component.spec.load(path)
+    if not isinstance(causal_map, CausalMap):
+        raise SoptaError(f"{path}: loading did not give a sopta.CausalMap")
+    return causal_map
 
 
 def load_fitted_laws(

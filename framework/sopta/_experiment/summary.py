@@ -57,7 +57,7 @@ def _run_record(store: ResultsStore, condition: str, run: int, final_window: int
 def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Pool run records: the final return's statistics, the share of the last training
     episodes that reached the goal, and the greedy episodes."""
-    from .stats import summarize
+    from .._analysis.stats import summarize
 
     finals = [r["final_return"] for r in records]
     greedy = [r["greedy"] for r in records if r["greedy"] is not None]

@@ -1,30 +1,22 @@
-"""The agent loop: explore to learn features, then learn the task over options.
+"""The agent loop: learn the task over options.
 
-Reading order follows the paper's method:
-1. primitive actions come from the world (Table 1);
-2. ``learn_features``: explore with primitives while a self-organizing map learns prototypes;
-3. ``build_agent``: the options (one-step primitives, or TF-then-HC high-level actions);
-4. ``run_episode``: SMDP SARSA(lambda) (or any Learner) picks an option in the winner's state,
-   the option runs to termination, the learner sees its discounted reward and duration.
+``run_episode``: SMDP SARSA(lambda) (or any Learner) picks an option in the winner's state,
+the option runs to termination, the learner sees its discounted reward and duration. The
+components come assembled from a config (``sopta._experiment.assembly``) or by hand.
 """
 
 from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from .._base.errors import SoptaError
-from .._config.registry import Registry
 from .causal_map import CausalMap, OptionTransitions
-from .experience import TransitionRecorder
 from .interfaces import (
-    BuildContext,
-    ExplorationReport,
     FeatureLearner,
     FloatArray,
     Learner,
@@ -36,65 +28,13 @@ from .options import (
     LearnedControlLaw,
     Option,
     OptionContext,
-    PrimitiveOption,
     RepeatLimit,
     SelfLoopBlocker,
-    option_names,
 )
 
-__all__ = [
-    "Agent",
-    "EpisodeRecord",
-    "build_agent",
-    "build_world",
-    "learn_features",
-    "learned_laws",
-    "run_episode",
-    "seeds_for",
-]
+__all__ = ["Agent", "EpisodeRecord", "learned_laws", "run_episode"]
 
 _EMPTY = np.zeros(0)
-
-
-def seeds_for(base_seed: int, run: int) -> dict[str, int]:
-    """Independent seeds for each phase of run ``run``; they depend only on (seed, run), so
-    serial, parallel and resumed executions draw the same numbers."""
-    children = np.random.SeedSequence([base_seed, run]).spawn(4)
-    names = ("features", "world", "learner", "evaluation")
-    return {
-        name: int(child.generate_state(1)[0]) for name, child in zip(names, children, strict=True)
-    }
-
-
-def build_world(agent_config: Any, registry: Registry, config_dir: Path, seed: int = 0) -> World:
-    world = registry.build(
-        "world", agent_config.world, BuildContext(config_dir=config_dir, seed=seed)
-    )
-    if not isinstance(world, World):
-        raise SoptaError(f"world {agent_config.world.type!r} did not build a sopta.World")
-    return world
-
-
-def learn_features(
-    agent_config: Any,
-    registry: Registry,
-    config_dir: Path,
-    seed: int,
-    *,
-    recorder: TransitionRecorder | None = None,
-) -> tuple[FeatureLearner, ExplorationReport]:
-    """Phase 1: explore with primitive actions and train the feature learner.
-
-    With a ``recorder``, the walk's primitive transitions are recorded too (for control laws
-    that learn from them, ``LearnedControlLaw``); the walk itself is the same either way.
-    """
-    world = build_world(agent_config, registry, config_dir, seed)
-    ctx = BuildContext(config_dir=config_dir, seed=seed, observation_size=world.observation_size)
-    learner = registry.build("feature_learner", agent_config.feature_learner, ctx)
-    explorer = registry.build("explorer", agent_config.explorer, ctx)
-    walked = recorder.wrap(world) if recorder is not None else world
-    report = explorer.explore(walked, learner, np.random.default_rng(seed))
-    return learner, report
 
 
 @dataclass
@@ -153,24 +93,6 @@ class Agent:
         return mask
 
 
-def build_options(
-    agent_config: Any, registry: Registry, world: World, config_dir: Path
-) -> list[Option]:
-    actions = agent_config.actions
-    names = world.action_names
-    if actions.type == "primitive":
-        return [PrimitiveOption(a, name) for a, name in enumerate(names)]
-    law_types = [law.type for law in actions.laws]
-    labels = option_names(names, law_types)
-    ctx = BuildContext(config_dir=config_dir)
-    return [
-        ControlLawOption(
-            a, labels[a], [registry.build("control_law", law, ctx) for law in actions.laws]
-        )
-        for a in range(len(names))
-    ]
-
-
 def learned_laws(options: list[Option]) -> list[tuple[int, LearnedControlLaw]]:
     """``(index in the option's laws, law)`` of every control law that learns from experience,
     over all options (each option holds its own instances)."""
@@ -181,58 +103,6 @@ def learned_laws(options: list[Option]) -> list[tuple[int, LearnedControlLaw]]:
         for index, law in enumerate(option.laws)
         if isinstance(law, LearnedControlLaw)
     ]
-
-
-def build_agent(
-    agent_config: Any,
-    registry: Registry,
-    features: FeatureLearner,
-    *,
-    config_dir: Path,
-    seeds: dict[str, int],
-) -> Agent:
-    """Phase 2 set-up: the world, the options and a fresh learner over the learned features."""
-    world = build_world(agent_config, registry, config_dir, seeds["world"])
-    options = build_options(agent_config, registry, world, config_dir)
-    n_features = features.n_units
-    ctx = BuildContext(
-        config_dir=config_dir,
-        seed=seeds["learner"],
-        observation_size=world.observation_size,
-        n_actions=len(options),
-        n_states=features.max_units,
-        n_features=n_features,
-    )
-    learner = registry.build("learner", agent_config.learner, ctx)
-    causal_map = None
-    if getattr(agent_config, "causal_map", None) is not None:
-        causal_map = registry.build("causal_map", agent_config.causal_map, ctx)
-        if not isinstance(causal_map, CausalMap):
-            raise SoptaError(
-                f"causal map {agent_config.causal_map.type!r} did not build a sopta.CausalMap"
-            )
-    return Agent(
-        world=world,
-        features=features,
-        learner=learner,
-        options=options,
-        train_features=bool(agent_config.train_features_during_task),
-        n_features=n_features,
-        causal_map=causal_map,
-        initiation=_initiation_rules(agent_config.actions, features.max_units, len(options)),
-    )
-
-
-def _initiation_rules(
-    actions: Any, n_states: int, n_options: int
-) -> tuple[SelfLoopBlocker | RepeatLimit, ...]:
-    rules: list[SelfLoopBlocker | RepeatLimit] = []
-    if getattr(actions, "block_self_loops", False):
-        rules.append(SelfLoopBlocker(n_options))
-    limit = getattr(actions, "max_repeats", None)
-    if limit is not None:
-        rules.append(RepeatLimit(n_states, n_options, limit))
-    return tuple(rules)
 
 
 @dataclass

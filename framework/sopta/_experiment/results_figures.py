@@ -10,10 +10,10 @@ import numpy as np
 from .._base.errors import SoptaError
 from .._config.models import build_models
 from .._config.registry import Registry
-from .._experiment.jobs import feature_hash, load_features
-from .._experiment.store import ResultsStore, read_json
-from .._runtime.agent import build_world
 from .._runtime.interfaces import World
+from .assembly import build_world
+from .jobs import feature_hash, load_features
+from .store import ResultsStore, read_json
 
 __all__ = ["draw_figures"]
 
@@ -33,7 +33,7 @@ def _returns_matrix(store: ResultsStore, condition: str) -> np.ndarray:
 
 def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
     """Figures 3, 4 and 5 into DIR/figures, from the store alone; returns the files written."""
-    from .figures import plot_learning_curves, plot_prototypes
+    from .._analysis.figures import plot_learning_curves, plot_prototypes
 
     meta = read_json(store.experiment_file)
     figures = store.root / "figures"
@@ -113,8 +113,8 @@ def _draw_option_graph(
 ) -> Path | None:
     """The option graph of the run Figure 5 shows, its greedy route highlighted (conditions
     with high-level actions whose run saved a causal map)."""
-    from .inspect import load_causal_map
-    from .option_graph import plot_option_graph
+    from .._analysis.option_graph import plot_option_graph
+    from .jobs import load_causal_map
 
     map_file = greedy_file.parent / "causal_map.npz"
     if agent_dict["actions"]["type"] == "primitive" or not map_file.is_file():

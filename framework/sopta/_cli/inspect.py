@@ -14,10 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from .._analysis.diagnostics import goal_share_per_block, greedy_loop, option_statistics
 from .._base.errors import SoptaError
 from .._config.registry import Registry, get_registry
+from .._experiment.jobs import load_causal_map
 from .._experiment.store import ResultsStore, finite_json, read_json
-from .diagnostics import goal_share_per_block, greedy_loop, option_statistics
 
 __all__ = ["inspect_cli", "inspect_store"]
 
@@ -93,22 +94,6 @@ def _inspect_run(
             "pairs": stats.pairs,
         }
     return record
-
-
-def load_causal_map(registry: Registry, path: Path) -> Any:
-    """Load a saved causal map with the loader of the plugin that wrote it."""
-    from .._base.state_io import load_state
-    from .._runtime.causal_map import CausalMap
-
-    _, meta = load_state(path, kind="causal_map")
-    name = str(meta["sopta_component"])
-    component = registry.get("causal_map", name)
-    if component.spec.load is None:
-        raise SoptaError(f"{path}: causal map {name!r} cannot be loaded (its plugin has no loader)")
-    causal_map = component.spec.load(path)
-    if not isinstance(causal_map, CausalMap):
-        raise SoptaError(f"{path}: loading did not give a sopta.CausalMap")
-    return causal_map
 
 
 def _degrees(radians: float | None) -> float | None:
