@@ -78,4 +78,4 @@ def test_stepping_after_the_end_is_refused() -> None:
 def test_seeds_depend_only_on_base_seed_and_run() -> None:
     assert seeds_for(0, 3) == seeds_for(0, 3)
     assert seeds_for(0, 3) != seeds_for(0, 4) != seeds_for(1, 3)
-    assert len(set(seeds_for(0, 0).values())) == 4
+    assert len(set(seeds_for(0, 0).values())) == 5

@@ -54,6 +54,7 @@ from ._runtime.options import (
     OptionContext,
     PrimitiveOption,
 )
+from ._runtime.places import PlaceModel, ViewEpisode
 
 __all__ = [
     "Agent",
@@ -80,6 +81,7 @@ __all__ = [
     "OptionContext",
     "OptionTransitions",
     "Outcomes",
+    "PlaceModel",
     "PluginError",
     "PrimitiveOption",
     "PrimitiveTransitions",
@@ -92,6 +94,7 @@ __all__ = [
     "StatePoses",
     "Step",
     "TransitionRecorder",
+    "ViewEpisode",
     "World",
     "__version__",
     "atomic_write_bytes",

@@ -52,6 +52,11 @@ def plan_run(
     feature_set = int(result.get("feature_set", run))
     fhash = feature_hash(meta["config"]["conditions_resolved"][condition])
     features = load_features(registry, agent_config, store.feature_file(fhash, feature_set))
+    if getattr(agent_config, "places", None) is not None:
+        raise SoptaError(
+            f"plan: condition {condition!r} learned over places (agent.places), and planning "
+            "on a map of places is not supported yet: its states are not the winners"
+        )
     causal_map = load_causal_map(registry, store.run_dir(condition, run) / "causal_map.npz")
     seeds = seeds_for(seed, run)
     world = build_world(agent_config, registry, config_dir, seeds["world"])

@@ -23,6 +23,7 @@ KIND_HOOKS: dict[str, str] = {
     "learner": "sopta_learners",
     "runner": "sopta_runners",
     "causal_map": "sopta_causal_maps",
+    "place_model": "sopta_place_models",
 }
 #: every hook a plugin may implement
 HOOK_NAMES: tuple[str, ...] = (*KIND_HOOKS.values(), "sopta_benchmarks")
@@ -61,6 +62,11 @@ def sopta_runners() -> list[ComponentSpec]:  # type: ignore[empty-body]
 @hookspec
 def sopta_causal_maps() -> list[ComponentSpec]:  # type: ignore[empty-body]
     """Causal maps that record what the options do (``sopta.CausalMap``)."""
+
+
+@hookspec
+def sopta_place_models() -> list[ComponentSpec]:  # type: ignore[empty-body]
+    """Place models of the topological level (``sopta.PlaceModel``)."""
 
 
 @hookspec

@@ -147,6 +147,7 @@ def build_models(registry: Registry) -> ConfigModels:
             description="records every option the agent executes (sopta inspect, the option "
             "graph, planning); null records nothing",
         )
+    places_type: Any = Optional[_union(by_kind["place_model"], "place_model")]  # noqa: UP045
     agent = create_model(
         "AgentConfig",
         __base__=_Strict,
@@ -163,6 +164,26 @@ def build_models(registry: Registry) -> ConfigModels:
         actions=(actions_union, Field(description="primitive actions or high-level options")),
         learner=(_union(by_kind["learner"], "learner"), Field(description="the RL algorithm")),
         causal_map=(map_type, map_default),
+        places=(
+            places_type,
+            Field(
+                None,
+                description="the topological level: a place model whose place is the "
+                "learner's state instead of the raw winner (fitted on "
+                "place_exploration_episodes random-option episodes before the task); null: "
+                "the winner, the paper's state",
+            ),
+        ),
+        place_exploration_episodes=(
+            int,
+            Field(
+                100,
+                ge=1,
+                le=100_000,
+                description="episodes of random options from the world's start that the place "
+                "model is fitted on (only with places)",
+            ),
+        ),
         train_features_during_task=(
             bool,
             Field(False, description="keep training the feature learner during the task"),
@@ -217,6 +238,7 @@ def build_models(registry: Registry) -> ConfigModels:
         "agent.feature_learner": "feature_learner",
         "agent.learner": "learner",
         "agent.causal_map": "causal_map",
+        "agent.places": "place_model",
         "agent.actions.laws.*": "control_law",
         "runner": "runner",
     }

@@ -28,6 +28,7 @@ from .._runtime.options import (
     SelfLoopBlocker,
     option_names,
 )
+from .._runtime.places import PlaceModel
 
 __all__ = ["build_agent", "build_options", "build_world", "learn_features", "seeds_for"]
 
@@ -35,8 +36,9 @@ __all__ = ["build_agent", "build_options", "build_world", "learn_features", "see
 def seeds_for(base_seed: int, run: int) -> dict[str, int]:
     """Independent seeds for each phase of run ``run``; they depend only on (seed, run), so
     serial, parallel and resumed executions draw the same numbers."""
-    children = np.random.SeedSequence([base_seed, run]).spawn(4)
-    names = ("features", "world", "learner", "evaluation")
+    # spawn(5)'s first four children are spawn(4)'s: adding "places" changed no other seed
+    children = np.random.SeedSequence([base_seed, run]).spawn(5)
+    names = ("features", "world", "learner", "evaluation", "places")
     return {
         name: int(child.generate_state(1)[0]) for name, child in zip(names, children, strict=True)
     }
@@ -103,12 +105,29 @@ def build_agent(
     world = build_world(agent_config, registry, config_dir, seeds["world"])
     options = build_options(agent_config, registry, world, config_dir)
     n_features = features.n_units
+    places = None
+    if getattr(agent_config, "places", None) is not None:
+        view_ctx = BuildContext(
+            config_dir=config_dir,
+            seed=seeds["places"],
+            observation_size=world.observation_size,
+            n_actions=len(options),
+            n_states=features.max_units,
+            n_features=n_features,
+        )
+        places = registry.build("place_model", agent_config.places, view_ctx)
+        if not isinstance(places, PlaceModel):
+            raise SoptaError(
+                f"place model {agent_config.places.type!r} did not build a sopta.PlaceModel"
+            )
+    # the learner's states are the places where there is a topological level
+    n_states = places.n_places if places is not None else features.max_units
     ctx = BuildContext(
         config_dir=config_dir,
         seed=seeds["learner"],
         observation_size=world.observation_size,
         n_actions=len(options),
-        n_states=features.max_units,
+        n_states=n_states,
         n_features=n_features,
     )
     learner = registry.build("learner", agent_config.learner, ctx)
@@ -127,7 +146,8 @@ def build_agent(
         train_features=bool(agent_config.train_features_during_task),
         n_features=n_features,
         causal_map=causal_map,
-        initiation=_initiation_rules(agent_config.actions, features.max_units, len(options)),
+        initiation=_initiation_rules(agent_config.actions, n_states, len(options)),
+        places=places,
     )
 
 

@@ -26,10 +26,11 @@ from typing import Any
 import numpy as np
 
 from .._analysis.diagnostics import feature_quality
+from .._analysis.places import place_quality
 from .._base.errors import SoptaError
 from .._config.models import build_models, config_hash
 from .._config.registry import Registry, get_registry
-from .._runtime.agent import learned_laws, run_episode
+from .._runtime.agent import explore_views, learned_laws, run_episode
 from .._runtime.experience import TransitionRecorder
 from .._runtime.interfaces import BuildContext, FeatureLearner
 from .._runtime.options import LearnedControlLaw
@@ -262,6 +263,20 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
     )
     fits = _load_laws(store, job, agent.options)
+    explored, places_fit = [], None
+    if agent.places is not None:  # the topological level learns before the task
+        fit_start = time.perf_counter()
+        explore_rng = np.random.default_rng(seeds["places"])
+        explored = explore_views(agent, explore_rng, agent_config.place_exploration_episodes)
+        places_fit = {
+            **agent.places.fit(explored, explore_rng),
+            "episodes": len(explored),
+            "executions": int(sum(e.executions for e in explored)),
+            "steps": int(sum(int(e.steps.sum()) for e in explored)),
+            "wall_s": time.perf_counter() - fit_start,
+        }
+    with_views = agent_config.actions.type == "options"
+    views = []
     attempt = job.attempt or "direct"
     run_dir = store.begin_run(job.condition, job.run, attempt)
     rng = np.random.default_rng(seeds["world"])
@@ -270,7 +285,9 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     curve = _GreedyCurve(job.greedy_every, seeds["evaluation"], start)
     with EpisodeLog(run_dir / "episodes.csv") as log:
         for episode in range(job.episodes):
-            record = run_episode(agent, rng, episode=episode)
+            record = run_episode(agent, rng, episode=episode, views=with_views)
+            if record.views is not None:
+                views.append(record.views)
             returns.append(record.ret)
             log.append(record.row())
             curve.after(episode + 1, agent)
@@ -305,6 +322,16 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     if agent.causal_map is not None:
         agent.causal_map.save(run_dir / "causal_map.npz")
         files["causal_map.npz"] = file_sha256(run_dir / "causal_map.npz")
+    quality = None
+    if with_views:
+        quality = place_quality(
+            agent.causal_map,
+            views,
+            n_views=agent.features.max_units,
+            n_options=len(agent.options),
+            places=agent.places,
+            explored=explored,
+        )
     window = returns[-job.final_window :]
     result = {
         "condition": job.condition,
@@ -314,6 +341,8 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         "final_return": float(np.mean(window)),
         "greedy": greedy,
         "control_law_fits": fits,
+        "places_fit": places_fit,
+        "place_quality": quality,
         "greedy_curve": curve.as_dict(),
         "wall_s": time.perf_counter() - start,
         "episodes_rows": log.rows,

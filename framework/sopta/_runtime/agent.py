@@ -31,8 +31,9 @@ from .options import (
     RepeatLimit,
     SelfLoopBlocker,
 )
+from .places import PlaceModel, ViewEpisode
 
-__all__ = ["Agent", "EpisodeRecord", "learned_laws", "run_episode"]
+__all__ = ["Agent", "EpisodeRecord", "explore_views", "learned_laws", "run_episode"]
 
 _EMPTY = np.zeros(0)
 
@@ -61,24 +62,38 @@ class Agent:
     #: initiation sets learned within the episode (SelfLoopBlocker, RepeatLimit, ...); the
     #: options offered in a state are those every rule offers
     initiation: tuple[SelfLoopBlocker | RepeatLimit, ...] = ()
+    #: the topological level: the learner's state is its place instead of the raw winner
+    #: (None: the winner, the paper's state)
+    places: PlaceModel | None = None
 
     def __post_init__(self) -> None:
         if self.n_features is None:
             self.n_features = self.features.n_units
 
-    def state(self, ctx: OptionContext) -> State:
-        """The learner's view of the current sensation: the winner, the activations unless
-        the learner says ``needs_features = False``, and the options available there."""
-        available = self.offered(ctx.winner)
+    def locate(self, ctx: OptionContext, option: int | None = None) -> int:
+        """The learner's state index at the current distinctive state: the winner, or the
+        place model's estimate (``option=None``: the episode's first state)."""
+        if self.places is None:
+            return ctx.winner
+        if option is None:
+            return int(self.places.reset(ctx.winner, ctx.observation))
+        return int(self.places.step(option, ctx.winner, ctx.observation))
+
+    def state(self, ctx: OptionContext, here: int | None = None) -> State:
+        """The learner's view of the current sensation: the state index ``here`` (default:
+        the winner), the activations unless the learner says ``needs_features = False``, and
+        the options available there."""
+        here = ctx.winner if here is None else here
+        available = self.offered(here)
         if not getattr(self.learner, "needs_features", True):
-            return State(ctx.winner, _EMPTY, available)
+            return State(here, _EMPTY, available)
         activations = self.features.activations(ctx.observation)
         n = int(self.n_features or 0)
         if len(activations) != n:  # the map grew or shrank during the task
             padded = np.full(n, activations.min() if len(activations) else 0.0)
             padded[: min(n, len(activations))] = activations[:n]
             activations = padded
-        return State(ctx.winner, activations, available)
+        return State(here, activations, available)
 
     def offered(self, state: int) -> NDArray[np.bool_] | None:
         """The options every initiation rule offers in ``state`` (None: all); if the rules
@@ -123,10 +138,12 @@ class EpisodeRecord:
     option_names: list[str] | None = field(default=None, repr=False)
     #: the winner where each option started, then the winner at the end (decisions + 1)
     winners: list[int] | None = field(default=None, repr=False)
+    #: the episode at the causal level (``run_episode(..., views=True)``), without sensations
+    views: ViewEpisode | None = field(default=None, repr=False)
 
     def row(self) -> dict[str, Any]:
         data = asdict(self)
-        for key in ("trajectory", "option_starts", "option_names", "winners"):
+        for key in ("trajectory", "option_starts", "option_names", "winners", "views"):
             data.pop(key)
         return data
 
@@ -140,13 +157,15 @@ class _TransitionBuffer:
     def __init__(self) -> None:
         self.rows: list[tuple[int, int, int, int, float, float, float, float, bool, bool]] = []
 
-    def add(self, state: int, option: int, ctx: OptionContext, reward: float) -> None:
+    def add(
+        self, state: int, option: int, next_state: int, ctx: OptionContext, reward: float
+    ) -> None:
         x, y, theta = ctx.world.pose.tolist()
         self.rows.append(
             (
                 state,
                 option,
-                ctx.winner,
+                next_state,
                 ctx.steps,
                 reward,
                 x,
@@ -180,13 +199,15 @@ def run_episode(
     episode: int = 0,
     learn: bool = True,
     record: bool = False,
+    views: bool = False,
 ) -> EpisodeRecord:
     """One episode: choose an option in the winner's state, run it, learn from (R, k, s').
 
     The world is reset with ``rng``; with ``learn=False`` the learner is only asked for
     ``greedy`` decisions (an evaluation episode: nothing is learned). ``record=True`` keeps the
-    trajectory, the pose where each option started and its name. Raises SoptaError when an
-    option ends without taking a primitive step (it would loop forever).
+    trajectory, the pose where each option started and its name; ``views=True`` the
+    episode's views and options (``EpisodeRecord.views``). Raises SoptaError when an option
+    ends without taking a primitive step (it would loop forever).
     """
     start = time.perf_counter()
     world, learner, options = agent.world, agent.learner, agent.options
@@ -202,10 +223,14 @@ def run_episode(
     starts: list[list[float]] | None = [] if record else None
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
+    seen: list[int] | None = [ctx.winner] if views else None
+    taken: list[int] | None = [] if views else None
+    durations: list[int] | None = [] if views else None
     buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
     for rule in agent.initiation:
         rule.reset()
-    state = agent.state(ctx)
+    here = agent.locate(ctx)
+    state = agent.state(ctx, here)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
     decisions = 0
     while True:
@@ -218,13 +243,18 @@ def run_episode(
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
         decisions += 1
+        before, here = here, agent.locate(ctx, action)
         if buffer is not None:
-            buffer.add(ctx.start_winner, action, ctx, ctx.episode_return - return_before)
+            buffer.add(before, action, here, ctx, ctx.episode_return - return_before)
         if winners is not None:
             winners.append(ctx.winner)
+        if seen is not None and taken is not None and durations is not None:
+            seen.append(ctx.winner)
+            taken.append(action)
+            durations.append(ctx.steps)
         for rule in agent.initiation:
-            rule.update(ctx.start_winner, action, ctx.winner)
-        state = agent.state(ctx)
+            rule.update(before, action, here)
+        state = agent.state(ctx, here)
         if ctx.done:
             if learn:
                 learner.end_episode(ctx.reward, ctx.steps, state, terminated=ctx.terminated)
@@ -245,4 +275,51 @@ def run_episode(
         option_starts=starts,
         option_names=chosen,
         winners=winners,
+        views=_view_episode(seen, taken, durations, None),
     )
+
+
+def _view_episode(
+    views: list[int] | None,
+    options: list[int] | None,
+    steps: list[int] | None,
+    observations: list[FloatArray] | None,
+) -> ViewEpisode | None:
+    if views is None or options is None or steps is None:
+        return None
+    return ViewEpisode(
+        views=np.array(views, dtype=np.int64),
+        options=np.array(options, dtype=np.int64),
+        steps=np.array(steps, dtype=np.int64),
+        observations=np.stack(observations) if observations else np.zeros((len(views), 0)),
+    )
+
+
+def explore_views(agent: Agent, rng: np.random.Generator, episodes: int) -> list[ViewEpisode]:
+    """The place model's exploration: ``episodes`` episodes from the world's start, each
+    option chosen uniformly at random, nothing learned; returns them at the causal level,
+    with the sensation at every distinctive state.
+
+    Only the robot's own experience: no teleport, no pose (an episode starts where the task's
+    episodes start)."""
+    world, options = agent.world, agent.options
+    found: list[ViewEpisode] = []
+    for _ in range(episodes):
+        observation = world.reset(rng)
+        ctx = OptionContext(world, agent.features, agent.learner.gamma, observation)
+        views, taken, steps = [ctx.winner], [], []
+        observations = [ctx.observation.copy()]
+        while not ctx.done:
+            action = int(rng.integers(len(options)))
+            ctx.begin_option()
+            options[action].execute(ctx)
+            if ctx.steps == 0:
+                raise SoptaError(f"option {options[action].name!r} ended without taking a step")
+            views.append(ctx.winner)
+            taken.append(action)
+            steps.append(ctx.steps)
+            observations.append(ctx.observation.copy())
+        episode = _view_episode(views, taken, steps, observations)
+        assert episode is not None
+        found.append(episode)
+    return found
