@@ -9,7 +9,7 @@ policy that records its calls), :class:`FakeControlLaw`, :class:`FakeExplorer`,
 ``check_estimator``: one function per kind of plugin,
 
     check_world, check_explorer, check_feature_learner, check_control_law, check_learner,
-    check_runner, check_causal_map
+    check_runner, check_causal_map, check_place_model
 
 each running the contract of its interface (docs/plugins.md states every contract) against a
 component built the way the registry builds it: pass the ``ComponentSpec`` your hook returns
@@ -49,6 +49,7 @@ from ._kit.checks.control_law import control_law_checks
 from ._kit.checks.explorer import explorer_checks
 from ._kit.checks.feature_learner import default_samples, feature_learner_checks
 from ._kit.checks.learner import learner_checks
+from ._kit.checks.place_model import place_model_checks
 from ._kit.checks.recording import RecordingFeatureLearner
 from ._kit.checks.runner import runner_checks
 from ._kit.fakes import (
@@ -75,6 +76,7 @@ __all__ = [
     "FakeWorld",
     "RecordingFeatureLearner",
     "check_causal_map",
+    "check_place_model",
     "check_control_law",
     "check_explorer",
     "check_feature_learner",
@@ -257,4 +259,26 @@ def check_causal_map(
     checks = causal_map_checks(make, n_states=n_states, n_options=n_options, seed=seed)
     return run_checks(
         name, "CausalMap", checks, expected_failures=expected_failures, on_fail=on_fail
+    )
+
+
+def check_place_model(
+    place_model: Any,
+    config: Config = None,
+    *,
+    n_views: int = 6,
+    n_options: int = 3,
+    seed: int = 0,
+    expected_failures: Mapping[str, str] | None = None,
+    on_fail: OnFail = "raise",
+) -> list[CheckResult]:
+    """Check a :class:`sopta.PlaceModel`, built with a context of ``n_views`` (``n_states``)
+    and ``n_options`` (``n_actions``) and fitted on episodes of a small aliased ring world:
+    places in ``range(n_places)``, ``predict_views`` a distribution over the views that changes
+    nothing, the fit deterministic, save/load estimating and predicting alike, and
+    foreign/corrupted/missing files refused."""
+    make, name, _ = maker_for("place_model", place_model, config)
+    checks = place_model_checks(make, n_views=n_views, n_options=n_options, seed=seed)
+    return run_checks(
+        name, "PlaceModel", checks, expected_failures=expected_failures, on_fail=on_fail
     )

@@ -65,6 +65,8 @@ def _inspect_run(
         "steps_per_episode": float(log["steps"].mean()) if len(log["ret"]) else None,
         "greedy": None,
         "options": None,
+        # where the task job measured them (runs with high-level actions): place quality
+        "place_quality": result.get("place_quality"),
     }
     greedy_file = store.run_dir(condition, run) / "greedy.json"
     if greedy_file.is_file():
@@ -114,6 +116,7 @@ def _pool(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Means over runs (medians for the spreads), and what the greedy episodes did."""
     greedy = [r["greedy"] for r in runs if r["greedy"] is not None]
     options = [r["options"] for r in runs if r["options"] is not None]
+    places = [r["place_quality"] for r in runs if r.get("place_quality")]
     blocks = [r["goal_share_per_block"] for r in runs if r["goal_share_per_block"]]
     width = min((len(b) for b in blocks), default=0)
     loops = [g["loop"] for g in greedy if g["loop"] is not None]
@@ -133,6 +136,8 @@ def _pool(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "top_outcome_share": _mean([o["top_outcome_share"] for o in options]),
         "position_std_median": _median([o["position_std_median"] for o in options]),
         "heading_std_median_deg": _median([o["heading_std_median_deg"] for o in options]),
+        "view_loglik": _median([q.get("view_loglik") for q in places]),
+        "view_loglik_winner": _median([q.get("view_loglik_winner") for q in places]),
     }
 
 
@@ -205,6 +210,12 @@ def format_inspection(report: dict[str, Any]) -> str:
             f"median spread {_num(pooled['position_std_median'], '.2f')} m, "
             f"{_num(pooled['heading_std_median_deg'], '.0f')} deg"
         )
+        if pooled["view_loglik"] is not None:
+            lines.append(
+                f"  held-out log-likelihood of the next view per execution: "
+                f"{_num(pooled['view_loglik'], '.3f')} (first-order winner counts: "
+                f"{_num(pooled['view_loglik_winner'], '.3f')})"
+            )
         lines.append(
             "  run  set  goal share per block        greedy                        self-loops  top "
             "outcome  spread"

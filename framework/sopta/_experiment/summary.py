@@ -51,6 +51,7 @@ def _run_record(store: ResultsStore, condition: str, run: int, final_window: int
         "final_goal_share": float(log["reached_goal"][-final_window:].mean()),
         "greedy_curve": result.get("greedy_curve"),
         "greedy": result.get("greedy"),
+        "place_quality": result.get("place_quality"),
     }
 
 
@@ -80,7 +81,30 @@ def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "steps_to_goal": float(np.median([g["steps"] for g in reached])) if reached else None,
         },
         **_curve_summary([r["greedy_curve"] for r in records if r.get("greedy_curve")]),
+        **_place_summary([r["place_quality"] for r in records if r.get("place_quality")]),
     }
+
+
+#: the place-quality figures the summary pools (medians over runs)
+PLACE_FIGURES = (
+    "position_spread_m",
+    "heading_spread_deg",
+    "top_next_share",
+    "view_loglik",
+    "view_loglik_winner",
+)
+
+
+def _place_summary(qualities: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """Runs with high-level actions: each place-quality figure, the median over the runs
+    (``sopta._analysis.places.place_quality`` says what each one is)."""
+    if not qualities:
+        return {}
+    pooled: dict[str, Any] = {"runs": len(qualities)}
+    for key in PLACE_FIGURES:
+        values = [q[key] for q in qualities if q.get(key) is not None]
+        pooled[key] = float(np.median(values)) if values else None
+    return {"place_quality": pooled}
 
 
 def _curve_summary(curves: Sequence[dict[str, Any]]) -> dict[str, Any]:
@@ -138,6 +162,13 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
         )
     if cond.get("peeks_per_episode"):
         text += f"; {cond['peeks_per_episode']:.0f} peeks/episode"
+    places = cond.get("place_quality")
+    if places is not None and places["position_spread_m"] is not None:
+        text += (
+            f"; where options end in one state spreads {places['position_spread_m']:.2f} m / "
+            f"{_num(places['heading_spread_deg'], '.0f')} deg, "
+            f"{100 * (places['top_next_share'] or 0):.0f}% go to the most frequent next state"
+        )
     during = cond.get("greedy_during_training")
     if during is not None and during["first_goal_episode"] is not None:
         text += (
