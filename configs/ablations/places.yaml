@@ -1,0 +1,12 @@
+# The topological level on sopta's agent (issue 16, docs/places.md): the learner's state is the
+# raw winner (a view, the paper's state) or a place of a place model fitted on random-option
+# episodes before the task. Tuning seeds: 100 and up. `sopta run configs/ablations/places.yaml`
+extends: ../sopta.yaml
+name: places
+conditions:
+  primitive: null
+  options: null             # the same agent as `views`, under the name the paper uses
+  views:
+    agent.places: null
+  history:
+    agent.places: {type: history}
