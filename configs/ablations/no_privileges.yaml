@@ -1,0 +1,26 @@
+# sopta's agent without the simulator's privileges (issue 16, item 4; docs/places.md): hill
+# climbing that measures its gradients as a robot would (sampled: execute each primitive and
+# its inverse; learned: predicted from the sensation), and an exploration walk without the
+# random restarts that teleport the robot (restart_every: null: one plain walk from the start).
+# `options` (inherited) is configs/sopta.yaml's agent: lookahead hill climbing (peek) and
+# restarts. Tuning seeds: 100 and up. `sopta run configs/ablations/no_privileges.yaml`
+extends: ../sopta.yaml
+name: no_privileges
+conditions:
+  primitive: null
+  options_walk:
+    agent.explorer.restart_every: null
+  sampled:
+    agent.actions.laws:
+      - &tf {type: trajectory_following}
+      - &sampled {type: hill_climbing, mode: sampled, forbid_inverse: true}
+  sampled_walk:
+    agent.explorer.restart_every: null
+    agent.actions.laws: [*tf, *sampled]
+  learned:
+    agent.actions.laws:
+      - *tf
+      - &learned {type: learned_hill_climbing, forbid_inverse: true}
+  learned_walk:
+    agent.explorer.restart_every: null
+    agent.actions.laws: [*tf, *learned]
