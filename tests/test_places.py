@@ -135,3 +135,45 @@ def test_an_experiment_over_places_fits_them_and_reports_place_quality(tmp_path:
     # the learner's table covers the places (views + contexts), not only the 40 views
     policy = sopta.load_state(tmp_path / "out/conditions/options/run-0/policy.npz", kind="learner")
     assert any(a.shape[0] == 40 + 200 for a in policy[0].values() if a.ndim >= 1)
+
+
+def test_scan_clusters_recognise_a_place_from_its_scan_without_history() -> None:
+    from sopta_plugins.scan_places import ScanClusters, kmeans
+
+    rng = np.random.default_rng(0)
+    centres = np.array([[0.0, 0.0], [10.0, 0.0], [0.0, 10.0]])
+    points = np.concatenate([c + rng.normal(scale=0.1, size=(50, 2)) for c in centres])
+    found = kmeans(points, 3, np.random.default_rng(1))
+    assert np.allclose(np.sort(found[:, 0] + 3 * found[:, 1]), [0.0, 10.0, 30.0], atol=0.1)
+    # one view (0) at three places; option 0 leads from each place to view 1, 2 or 3
+    episodes = [
+        ViewEpisode(
+            views=np.array([0, 1 + j]),
+            options=np.array([0]),
+            steps=np.array([3]),
+            observations=np.stack([centres[j], centres[j] + 0.05]),
+        )
+        for j in range(3)
+        for _ in range(4)
+    ]
+    model = ScanClusters(4, 1, 2, places=3, pseudocount=0.01)
+    model.fit(episodes, np.random.default_rng(2))
+    for j in range(3):
+        place = model.reset(0, centres[j] + 0.02)
+        assert model.predict_views(0)[1 + j] > 0.9, j
+        assert place == model.step(0, 0, centres[j])  # the same scan: the same place
+
+
+def test_scan_clusters_conform_and_refuse_too_few_scans() -> None:
+    from sopta_plugins.scan_places import ScanClusters
+    from sopta_plugins.scan_places import sopta_place_models as scan_models
+
+    [spec] = scan_models()
+    check_place_model(spec, {"places": 5})
+    from sopta._kit.checks.place_model import random_view_episodes
+
+    few = random_view_episodes(6, 3, 1, seed=0)[:1]  # at most 30 scans
+    with pytest.raises(SoptaError, match="cannot make 50 places"):
+        ScanClusters(6, 3, 3, places=50).fit(few, np.random.default_rng(0))
+    with pytest.raises(SoptaError, match="no episodes"):
+        ScanClusters(6, 3, 3, places=5).fit([], np.random.default_rng(0))

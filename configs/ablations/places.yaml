@@ -10,3 +10,9 @@ conditions:
     agent.places: null
   history:
     agent.places: {type: history}
+  scan_60:
+    agent.places: {type: scan_clusters, places: 60}
+  scan_120:
+    agent.places: {type: scan_clusters, places: 120}
+  scan_240:
+    agent.places: {type: scan_clusters, places: 240}
