@@ -120,7 +120,7 @@ def test_an_experiment_over_places_fits_them_and_reports_place_quality(tmp_path:
             "episodes=5",  # episode 4 is held out
             "agent.explorer.steps=3000",
             "agent.explorer.restart_every=300",
-            "agent.places={type: history, min_count: 2}",
+            "agent.places={type: scan_clusters, places: 8}",
             "agent.place_exploration_episodes=2",
             "conditions={options: {}}",
         ],
@@ -128,13 +128,14 @@ def test_an_experiment_over_places_fits_them_and_reports_place_quality(tmp_path:
     run_experiment(experiment, tmp_path / "out", quiet=True)
     result = json.loads((tmp_path / "out/conditions/options/run-0/result.json").read_text())
     fit = result["places_fit"]
-    assert fit["episodes"] == 2 and fit["executions"] > 0 and fit["contexts"] >= 1
+    # a place model that reads the sensations: the held-out episodes must carry them too
+    assert fit["episodes"] == 2 and fit["executions"] > 0 and fit["places_used"] >= 2
     quality = result["place_quality"]
     assert quality["view_loglik"] is not None and quality["view_loglik"] <= 0
     assert set(quality) >= {"position_spread_m", "heading_spread_deg", "top_next_share"}
-    # the learner's table covers the places (views + contexts), not only the 40 views
+    # the learner's table covers the 8 places, not the 40 views
     policy = sopta.load_state(tmp_path / "out/conditions/options/run-0/policy.npz", kind="learner")
-    assert any(a.shape[0] == 40 + 200 for a in policy[0].values() if a.ndim >= 1)
+    assert any(a.shape[0] == 8 for a in policy[0].values() if a.ndim >= 1)
 
 
 def test_scan_clusters_recognise_a_place_from_its_scan_without_history() -> None:

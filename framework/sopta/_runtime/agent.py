@@ -206,7 +206,8 @@ def run_episode(
     The world is reset with ``rng``; with ``learn=False`` the learner is only asked for
     ``greedy`` decisions (an evaluation episode: nothing is learned). ``record=True`` keeps the
     trajectory, the pose where each option started and its name; ``views=True`` the
-    episode's views and options (``EpisodeRecord.views``). Raises SoptaError when an option
+    episode's views and options (``EpisodeRecord.views``; with a place model, the sensations
+    at the distinctive states too). Raises SoptaError when an option
     ends without taking a primitive step (it would loop forever).
     """
     start = time.perf_counter()
@@ -226,9 +227,12 @@ def run_episode(
     seen: list[int] | None = [ctx.winner] if views else None
     taken: list[int] | None = [] if views else None
     durations: list[int] | None = [] if views else None
+    # a place model is scored on the sensations too (the paper's state needs none)
+    sensed = [ctx.observation.copy()] if views and agent.places is not None else None
     buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
     for rule in agent.initiation:
         rule.reset()
+    places = agent.places
     here = agent.locate(ctx)
     state = agent.state(ctx, here)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
@@ -243,7 +247,8 @@ def run_episode(
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
         decisions += 1
-        before, here = here, agent.locate(ctx, action)
+        # the winner unless a place model says where the robot is (no call per step then)
+        before, here = here, ctx.winner if places is None else agent.locate(ctx, action)
         if buffer is not None:
             buffer.add(before, action, here, ctx, ctx.episode_return - return_before)
         if winners is not None:
@@ -252,6 +257,8 @@ def run_episode(
             seen.append(ctx.winner)
             taken.append(action)
             durations.append(ctx.steps)
+            if sensed is not None:
+                sensed.append(ctx.observation.copy())
         for rule in agent.initiation:
             rule.update(before, action, here)
         state = agent.state(ctx, here)
@@ -275,7 +282,7 @@ def run_episode(
         option_starts=starts,
         option_names=chosen,
         winners=winners,
-        views=_view_episode(seen, taken, durations, None),
+        views=_view_episode(seen, taken, durations, sensed),
     )
 
 
