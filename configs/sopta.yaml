@@ -2,22 +2,30 @@
 # the changes the measurements chose (docs/reproduction.md, "Reliable options"). The same two
 # conditions, `primitive` and `options`, 20 runs x 500 episodes. `sopta run configs/sopta.yaml`.
 #
-# Every value below was chosen on the tuning seed 100 and is reported on seed 0, which was not
-# used while tuning. Nothing in it knows the map: no coordinates, no features made for the
-# T-maze; the same file runs on every map (agent.world.map=maps/office.yaml, ...).
+# Every value below was chosen on the tuning seed 100 and is reported on seeds 1 and 0, which
+# were not used while tuning. Nothing in it knows the map: no coordinates, no features made for
+# the T-maze; the same file runs on every map (agent.world.map=maps/office.yaml, ...).
+#
+# It uses only what a robot has (docs/places.md, "No privileges"): its laser and its own
+# motion commands. Hill climbing predicts its gradients from the sensation (learned on the
+# exploration walk) instead of peeking at the simulator's lookahead, and the exploration is one
+# plain walk from the start instead of restarts that teleport the robot to random poses.
 extends: paper.yaml
 name: sopta
 description: >-
   Primitive actions vs TF-then-HC options that go from one distinctive state to another, over a
   40-unit Growing Neural Gas, learned with discounted SARSA(lambda) in the 10 m x 6 m T-maze.
 agent:
+  explorer:
+    restart_every: null     # no teleports: one walk of 50,000 steps from the start pose
   actions:
     type: options
     laws:
       - {type: trajectory_following}
       # hill climbing may not take the inverse of the option's primitive, so that it cannot
       # undo what trajectory following did and climb back to the state the option left
-      - {type: hill_climbing, forbid_inverse: true}
+      # (learned: the gradients are predicted from the sensation, no peek)
+      - {type: learned_hill_climbing, forbid_inverse: true}
     # initiation sets learned within the episode: an option that ended in the distinctive
     # state it started from is not offered there again until the robot reaches another state,
     # and no option is taken more than 3 times from one state in an episode (a memoryless

@@ -6,6 +6,15 @@
 # restarts. Tuning seeds: 100 and up. `sopta run configs/ablations/no_privileges.yaml`
 extends: ../sopta.yaml
 name: no_privileges
+# configs/sopta.yaml's agent as it was when these rows were measured: hill climbing by the
+# simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
+# itself now uses neither (docs/places.md, "No privileges")
+agent:
+  explorer: {restart_every: 500}
+  actions:
+    laws:
+      - {type: trajectory_following}
+      - {type: hill_climbing, forbid_inverse: true}
 conditions:
   primitive: null
   options_walk:

@@ -10,6 +10,15 @@
 # the paper's agent.
 extends: ../sopta.yaml
 name: noise
+# configs/sopta.yaml's agent as it was when these rows were measured: hill climbing by the
+# simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
+# itself now uses neither (docs/places.md, "No privileges")
+agent:
+  explorer: {restart_every: 500}
+  actions:
+    laws:
+      - {type: trajectory_following}
+      - {type: hill_climbing, forbid_inverse: true}
 conditions:
   # `options` (inherited): lookahead hill climbing at noise 0. `primitive` (inherited) is
   # the primitive-action baseline at noise 0 (skip it with --conditions).

@@ -3,6 +3,15 @@
 # episodes before the task. Tuning seeds: 100 and up. `sopta run configs/ablations/places.yaml`
 extends: ../sopta.yaml
 name: places
+# configs/sopta.yaml's agent as it was when these rows were measured: hill climbing by the
+# simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
+# itself now uses neither (docs/places.md, "No privileges")
+agent:
+  explorer: {restart_every: 500}
+  actions:
+    laws:
+      - {type: trajectory_following}
+      - {type: hill_climbing, forbid_inverse: true}
 conditions:
   primitive: null
   options: null             # the same agent as `views`, under the name the paper uses
