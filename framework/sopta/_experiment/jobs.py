@@ -43,10 +43,13 @@ __all__ = [
     "feature_hash",
     "feature_job",
     "feature_set_of",
+    "fit_law",
     "law_file",
     "law_key",
     "load_features",
     "load_fitted_laws",
+    "laws_to_fit",
+    "recorder_for",
     "task_job",
 ]
 
@@ -163,10 +166,10 @@ def load_features(registry: Registry, agent_config: Any, path: Path) -> FeatureL
     return features
 
 
-def _laws_to_fit(
+def laws_to_fit(
     registry: Registry, laws: tuple[dict[str, Any], ...], config_dir: Path, seed: int
 ) -> dict[str, LearnedControlLaw]:
-    """The learned control laws among ``laws``, built, by key."""
+    """The learned control laws among ``laws`` (control-law configs as dicts), built, by key."""
     learned: dict[str, LearnedControlLaw] = {}
     for law in laws:
         model = registry.get("control_law", law["type"]).spec.config_model.model_validate(law)
@@ -176,11 +179,25 @@ def _laws_to_fit(
     return learned
 
 
-def _recorder_for(laws: dict[str, LearnedControlLaw]) -> TransitionRecorder | None:
+def recorder_for(laws: dict[str, LearnedControlLaw]) -> TransitionRecorder | None:
+    """A recorder of the exploration walk long enough for every law (None: no law learns)."""
     if not laws:
         return None
     wanted = [law.max_transitions for law in laws.values()]
     return TransitionRecorder(None if None in wanted else max(w for w in wanted if w))
+
+
+def fit_law(
+    law: LearnedControlLaw,
+    key: str,
+    recorder: TransitionRecorder,
+    features: FeatureLearner,
+    seed: int,
+) -> dict[str, Any]:
+    """Fit ``law`` (key ``key``) on the recorded walk; return its fit report."""
+    # a generator of its own per law: fitting one law never changes another's numbers
+    rng = np.random.default_rng([seed, int(key[:8], 16)])
+    return law.fit(recorder.transitions(), features, rng)
 
 
 def feature_job(job: FeatureJob) -> dict[str, Any]:
@@ -193,8 +210,8 @@ def _feature_job(job: FeatureJob) -> dict[str, Any]:
     store = ResultsStore(Path(job.out))
     seeds = seeds_for(job.seed, job.feature_set)
     start = time.perf_counter()
-    laws = _laws_to_fit(registry, job.laws, Path(job.config_dir), seeds["features"])
-    recorder = _recorder_for(laws)
+    laws = laws_to_fit(registry, job.laws, Path(job.config_dir), seeds["features"])
+    recorder = recorder_for(laws)
     features, report = learn_features(
         agent_config, registry, Path(job.config_dir), seeds["features"], recorder=recorder
     )
@@ -208,9 +225,7 @@ def _feature_job(job: FeatureJob) -> dict[str, Any]:
     for key, law in laws.items():
         assert recorder is not None
         fit_start = time.perf_counter()
-        # a generator of its own per law: fitting one law never changes another's numbers
-        rng = np.random.default_rng([seeds["features"], int(key[:8], 16)])
-        fit = law.fit(recorder.transitions(), features, rng)
+        fit = fit_law(law, key, recorder, features, seeds["features"])
         path = store.feature_companion_file(
             job.feature_hash, job.feature_set, law_name(key), attempt=job.attempt
         )
