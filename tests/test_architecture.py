@@ -1,7 +1,8 @@
 """The architecture stays honest: the core never imports a plugin; a plugin imports only the
 core's public API (``sopta`` and its public submodules ``sopta.kernels``, ``sopta.jobs``,
-``sopta.bench``, ``sopta.testing``), never another plugin or ``sopta._private``, nor a name that
-moved out of ``sopta``'s top level; and the core's modules import each other without a cycle."""
+``sopta.bench``, ``sopta.testing``, ``sopta.envs``), never another plugin or ``sopta._private``,
+nor a name that moved out of ``sopta``'s top level; and the core's modules import each other
+without a cycle."""
 
 from __future__ import annotations
 
@@ -179,6 +180,10 @@ ROOMS: dict[str, set[str]] = {
     "_kit": {"_base", "_runtime", "_config", "jobs"},  # conformance checks and fakes
     "_bench": {"_base", "_runtime", "_config", "_experiment", "bench"},  # sopta bench agent
     "_cli": {"_base", "_runtime", "_config", "_analysis", "_experiment", "bench"},  # the verbs
+    # Gymnasium envs of any world and of the options (with envs, the only rooms that import
+    # gymnasium)
+    "_envs": {"_base", "_runtime", "_config", "_experiment"},
+    "envs": {"_config", "_envs"},  # public: the envs and their Gymnasium ids
     "testing": {"_base", "_runtime", "_config", "_kit"},  # public: the kit
     "": {"_base", "_runtime", "_config"},  # sopta/__init__.py: the public API
 }

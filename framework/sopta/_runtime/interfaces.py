@@ -93,8 +93,11 @@ class Sensor(ABC):
     #: bearing of each reading relative to the heading in radians, when readings are ranges
     #: (used to draw prototypes as radial images); None for non-range sensors
     angles: FloatArray | None = None
-    #: the largest value a reading can take (maximum range), used to scale plots
+    #: the largest value a reading can take (maximum range), used to scale plots and as the
+    #: upper bound of a Gymnasium observation space (``sopta.envs``)
     max_value: float = 1.0
+    #: the smallest value a reading can take (0 for ranges), the lower bound of that space
+    min_value: float = 0.0
 
     @abstractmethod
     def sense(self, pose: FloatArray) -> FloatArray:
