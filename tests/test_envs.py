@@ -358,7 +358,17 @@ def test_a_custom_state_observation_is_the_hook_for_new_levels(options_env: Opti
 
 
 # -- Stable-Baselines3 on both envs -----------------------------------------------------------
-def test_sb3_dqn_learns_on_a_world_env() -> None:
+@pytest.fixture
+def one_torch_thread():  # type: ignore[no-untyped-def]
+    """SB3's tiny networks on one thread: on a shared machine more threads only contend."""
+    torch = pytest.importorskip("torch")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(threads)
+
+
+def test_sb3_dqn_learns_on_a_world_env(one_torch_thread: None) -> None:
     sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -371,7 +381,7 @@ def test_sb3_dqn_learns_on_a_world_env() -> None:
     assert env.action_space.contains(int(action))
 
 
-def test_sb3_learners_on_the_options_env(options_env: OptionsEnv) -> None:
+def test_sb3_learners_on_the_options_env(options_env: OptionsEnv, one_torch_thread: None) -> None:
     sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -387,3 +397,28 @@ def test_sb3_learners_on_the_options_env(options_env: OptionsEnv) -> None:
     assert ppo.num_timesteps == 16
     action, _ = ppo.predict(env.reset(seed=0)[0], deterministic=True)
     assert env.action_space.contains(int(action))
+
+
+def test_the_comparison_script_gives_both_learners_the_same_primitive_budget(
+    tmp_path: Path, one_torch_thread: None
+) -> None:
+    pytest.importorskip("stable_baselines3")
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(
+        "sb3_vs_sarsa", ROOT / "scripts" / "sb3_vs_sarsa.py"
+    )
+    assert spec is not None and spec.loader is not None
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    overrides = [f"--override={o}" for o in (*SHORT, "agent.world.max_steps=300")]
+    result = script.main(
+        ["--runs", "1", "--episodes", "2", *overrides, "--json", str(tmp_path / "r.json")]
+    )
+    (row,) = result["rows"]
+    sarsa, dqn = row["sarsa"], row["dqn"]
+    assert sarsa["episodes"] == 2 and 2 <= sarsa["steps"] <= 600
+    # DQN stops at the first decision that reaches SARSA's budget: it overshoots by less than
+    # one option
+    assert sarsa["steps"] <= dqn["steps"] < sarsa["steps"] + 300
+    assert "| SB3 DQN | 1 |" in script.table(result["rows"])

@@ -189,7 +189,9 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         if not isinstance(run, int) or isinstance(run, bool) or run < 0:
             raise ConfigError(f"{where}: run must be a non-negative int, got {run!r}")
         base_seed = int(experiment.config.seed if seed is None else seed)
-        seeds = seeds_for(base_seed, run)
+        #: the run's seeds, as ``sopta run`` draws them (``features``, ``world``, ``learner``,
+        #: ``evaluation``)
+        self.seeds = seeds = seeds_for(base_seed, run)
         self.agent = self._assemble(experiment, self.condition, base_seed, run, seeds)
         self.observation_kind = _observation(observation, where)
         self.metadata = {
