@@ -96,7 +96,7 @@ def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
     modules.add("causal_map")
     assert {f"sopta_gridroom/{m}.py" for m in modules} <= set(files)
     assert {"pyproject.toml", "gridroom.yaml"} <= set(files)
-    assert len(snippets) == 2, "the testing examples are missing"
+    assert len(snippets) == 3, "the testing examples are missing"
     text = DOC.read_text(encoding="utf-8")
     headings = ("A world", "An explorer", "A feature learner", "A control law", "A learner")
     for heading in (*headings, "A runner", "A causal map"):
@@ -129,6 +129,13 @@ def test_every_component_passes_the_conformance_kit(installed_plugin: Path) -> N
 def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:
     _, snippets = doc_blocks()
     result = _python(snippets[1])
+    assert result.returncode == 0, result.stderr
+
+
+def test_the_world_is_a_gymnasium_env_that_passes_check_env(installed_plugin: Path) -> None:
+    pytest.importorskip("gymnasium")
+    _, snippets = doc_blocks()
+    result = _python(snippets[2])
     assert result.returncode == 0, result.stderr
 
 
