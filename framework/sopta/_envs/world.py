@@ -82,7 +82,7 @@ class WorldEnv(gymnasium.Env[np.ndarray, np.int64]):
 
     def __init__(
         self,
-        world: str | World = "laser_maze",
+        world: str | World,
         *,
         render_mode: str | None = None,
         registry: Registry | None = None,
