@@ -44,6 +44,7 @@ def sarsa_run(env: Any, episodes: int, seeds: dict[str, int]) -> dict[str, Any]:
     greedy = sopta.run_episode(agent, np.random.default_rng(seeds["evaluation"]), learn=False)
     return {
         "steps": sum(r.steps for r in records),
+        "decisions": sum(r.decisions for r in records),
         "episodes": episodes,
         "goals": sum(r.reached_goal for r in records),
         "greedy_goal": greedy.reached_goal,
@@ -53,8 +54,21 @@ def sarsa_run(env: Any, episodes: int, seeds: dict[str, int]) -> dict[str, Any]:
     }
 
 
-def dqn_run(env: Any, steps: int, seed: int, seeds: dict[str, int], gamma: float) -> dict[str, Any]:
-    """SB3's DQN in the env until it has taken ``steps`` primitive steps."""
+def dqn_run(
+    env: Any,
+    steps: int,
+    decisions: int,
+    seed: int,
+    seeds: dict[str, int],
+    gamma: float,
+    explore: float,
+) -> dict[str, Any]:
+    """SB3's DQN in the env until it has taken ``steps`` primitive steps.
+
+    Its epsilon falls from 1 to 0.02 over the first ``explore * decisions`` decisions (SB3's
+    schedule is a fraction of ``total_timesteps``, which is only a cap here: the primitive
+    budget ends learning, normally long before ``10 * decisions`` decisions).
+    """
     import torch
     from stable_baselines3 import DQN
     from stable_baselines3.common.callbacks import BaseCallback
@@ -66,11 +80,12 @@ def dqn_run(env: Any, steps: int, seed: int, seeds: dict[str, int], gamma: float
 
         def __init__(self) -> None:
             super().__init__()
-            self.steps = self.episodes = self.goals = 0
+            self.steps = self.episodes = self.goals = self.decisions = 0
 
         def _on_step(self) -> bool:
             info = self.locals["infos"][0]
             self.steps += int(info["duration"])
+            self.decisions += 1
             if self.locals["dones"][0]:
                 self.episodes += 1
                 # SB3's DummyVecEnv marks a truncation; an episode that ends otherwise ended
@@ -79,6 +94,7 @@ def dqn_run(env: Any, steps: int, seed: int, seeds: dict[str, int], gamma: float
             return self.steps < steps
 
     budget = PrimitiveBudget()
+    horizon = 10 * max(decisions, 1)
     model = DQN(
         "MlpPolicy",
         env,
@@ -89,13 +105,13 @@ def dqn_run(env: Any, steps: int, seed: int, seeds: dict[str, int], gamma: float
         gamma=gamma,
         train_freq=4,
         target_update_interval=250,
-        exploration_fraction=0.5,
+        exploration_fraction=explore / 10,
         exploration_final_eps=0.02,
         seed=seed,
         device="cpu",
     )
     start = time.perf_counter()
-    model.learn(total_timesteps=10**9, callback=budget)
+    model.learn(total_timesteps=horizon, callback=budget)
     obs, _ = env.reset(seed=seeds["evaluation"])
     decisions, greedy_steps, done, terminated = 0, 0, False, False
     while not done:
@@ -106,6 +122,7 @@ def dqn_run(env: Any, steps: int, seed: int, seeds: dict[str, int], gamma: float
         done = terminated or truncated
     return {
         "steps": budget.steps,
+        "decisions": budget.decisions,
         "episodes": budget.episodes,
         "goals": budget.goals,
         "greedy_goal": bool(terminated),
@@ -124,6 +141,12 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     parser.add_argument("--seed", type=int, default=None, help="default: the config's seed")
     parser.add_argument("--observation", default="winner", choices=["winner", "activations"])
     parser.add_argument("--dqn-gamma", type=float, default=0.99)
+    parser.add_argument(
+        "--dqn-explore",
+        type=float,
+        default=0.5,
+        help="DQN's epsilon anneals over this share of SARSA's decisions",
+    )
     parser.add_argument("--override", action="append", default=[], help="key=value, repeatable")
     parser.add_argument("--json", type=Path, default=None, help="also write the rows here")
     args = parser.parse_args(argv)
@@ -142,7 +165,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
         seeds = sarsa_env.seeds
         sarsa = sarsa_run(sarsa_env, args.episodes, seeds)
         dqn_env = OptionsEnv(args.config, observation=args.observation, **common)
-        dqn = dqn_run(dqn_env, sarsa["steps"], seeds["learner"], seeds, args.dqn_gamma)
+        dqn = dqn_run(
+            dqn_env,
+            sarsa["steps"],
+            sarsa["decisions"],
+            seeds["learner"],
+            seeds,
+            args.dqn_gamma,
+            args.dqn_explore,
+        )
         rows.append({"run": run, "sarsa": sarsa, "dqn": dqn})
         print(f"run {run}: sarsa {sarsa}\n       dqn   {dqn}", file=sys.stderr, flush=True)
     result = {"args": {k: str(v) for k, v in vars(args).items()}, "rows": rows}
@@ -154,10 +185,10 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
 
 def table(rows: list[dict[str, Any]]) -> str:
     lines = [
-        "| learner | runs | primitive steps (mean) | training episodes (mean) | "
+        "| learner | runs | primitive steps (mean) | decisions (mean) | training episodes (mean) | "
         "training episodes at the goal | greedy episode at the goal | greedy decisions "
         "(mean, at the goal) | greedy steps (mean, at the goal) |",
-        "|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for name in ("sarsa", "dqn"):
         results = [row[name] for row in rows]
@@ -169,6 +200,7 @@ def table(rows: list[dict[str, Any]]) -> str:
         label = "sopta SARSA(lambda)" if name == "sarsa" else "SB3 DQN"
         lines.append(
             f"| {label} | {len(results)} | {mean('steps', results)} | "
+            f"{mean('decisions', results)} | "
             f"{mean('episodes', results)} | "
             f"{sum(r['goals'] for r in results)} of {sum(r['episodes'] for r in results)} | "
             f"{len(goals)} of {len(results)} | {mean('greedy_decisions', goals)} | "
