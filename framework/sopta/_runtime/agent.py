@@ -25,11 +25,10 @@ from .interfaces import (
 )
 from .options import (
     ControlLawOption,
+    InitiationRule,
     LearnedControlLaw,
     Option,
     OptionContext,
-    RepeatLimit,
-    SelfLoopBlocker,
 )
 
 __all__ = ["Agent", "EpisodeRecord", "learned_laws", "run_episode"]
@@ -58,9 +57,10 @@ class Agent:
     n_features: int | None = None
     #: records every option executed while learning (None: nothing is recorded)
     causal_map: CausalMap | None = None
-    #: initiation sets learned within the episode (SelfLoopBlocker, RepeatLimit, ...); the
-    #: options offered in a state are those every rule offers
-    initiation: tuple[SelfLoopBlocker | RepeatLimit, ...] = ()
+    #: initiation sets learned within the episode (``sopta.InitiationRule``: SelfLoopBlocker,
+    #: RepeatLimit, or a rule of one's own); the options offered in a state are those every
+    #: rule offers
+    initiation: tuple[InitiationRule, ...] = ()
 
     def __post_init__(self) -> None:
         if self.n_features is None:
@@ -69,7 +69,8 @@ class Agent:
     def state(self, ctx: OptionContext) -> State:
         """The learner's view of the current sensation: the winner, the activations unless
         the learner says ``needs_features = False``, and the options available there."""
-        available = self.offered(ctx.winner)
+        # no rules, no mask: the primitive condition decides every step, so skip the call
+        available = self.offered(ctx.winner) if self.initiation else None
         if not getattr(self.learner, "needs_features", True):
             return State(ctx.winner, _EMPTY, available)
         activations = self.features.activations(ctx.observation)
@@ -132,44 +133,50 @@ class EpisodeRecord:
 
 
 class _TransitionBuffer:
-    """One episode's option executions, handed to the causal map in one batch at its end
-    (a list append per decision keeps the primitive condition's per-step cost low)."""
+    """One episode's option executions, handed to the causal map in one batch at its end.
 
-    __slots__ = ("rows",)
+    The primitive condition decides on every step, so what a decision costs here is paid on
+    every step: the seven numbers of an execution are appended to one flat list and the pose
+    array as ``World.pose`` returns it to another (no tuple per row to unpack, no ``tolist``
+    of the pose), and numpy builds the columns once per episode.
+    """
+
+    __slots__ = ("numbers", "poses")
+
+    #: (state, option, next_state, steps, reward, terminated, truncated) per execution
+    WIDTH = 7
 
     def __init__(self) -> None:
-        self.rows: list[tuple[int, int, int, int, float, float, float, float, bool, bool]] = []
+        self.numbers: list[float] = []
+        self.poses: list[FloatArray] = []
 
     def add(self, state: int, option: int, ctx: OptionContext, reward: float) -> None:
-        x, y, theta = ctx.world.pose.tolist()
-        self.rows.append(
-            (
-                state,
-                option,
-                ctx.winner,
-                ctx.steps,
-                reward,
-                x,
-                y,
-                theta,
-                ctx.terminated,
-                ctx.truncated,
-            )
+        self.numbers += (
+            state,
+            option,
+            ctx.winner,
+            ctx.steps,
+            reward,
+            ctx.terminated,
+            ctx.truncated,
         )
+        self.poses.append(ctx.world.pose)
 
     def transitions(self) -> OptionTransitions:
-        if not self.rows:
+        if not self.poses:
             return OptionTransitions.empty()
-        columns = list(zip(*self.rows, strict=True))
+        # integers below 2**53 and booleans are exact in float64: one conversion for all columns
+        table = np.array(self.numbers, dtype=np.float64).reshape(-1, self.WIDTH)
+        state, option, next_state, steps = table[:, :4].T.astype(np.int64, order="C")
         return OptionTransitions(
-            state=np.array(columns[0], dtype=np.int64),
-            option=np.array(columns[1], dtype=np.int64),
-            next_state=np.array(columns[2], dtype=np.int64),
-            steps=np.array(columns[3], dtype=np.int64),
-            reward=np.array(columns[4], dtype=np.float64),
-            pose=np.stack([np.array(columns[i], dtype=np.float64) for i in (5, 6, 7)], axis=1),
-            terminated=np.array(columns[8], dtype=bool),
-            truncated=np.array(columns[9], dtype=bool),
+            state=state,
+            option=option,
+            next_state=next_state,
+            steps=steps,
+            reward=table[:, 4].copy(),
+            pose=np.concatenate(self.poses).astype(np.float64, copy=False).reshape(-1, 3),
+            terminated=table[:, 5] != 0.0,
+            truncated=table[:, 6] != 0.0,
         )
 
 
@@ -203,7 +210,8 @@ def run_episode(
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
     buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
-    for rule in agent.initiation:
+    rules = agent.initiation
+    for rule in rules:
         rule.reset()
     state = agent.state(ctx)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
@@ -222,8 +230,9 @@ def run_episode(
             buffer.add(ctx.start_winner, action, ctx, ctx.episode_return - return_before)
         if winners is not None:
             winners.append(ctx.winner)
-        for rule in agent.initiation:
-            rule.update(ctx.start_winner, action, ctx.winner)
+        if rules:
+            for rule in rules:
+                rule.update(ctx.start_winner, action, ctx.winner)
         state = agent.state(ctx)
         if ctx.done:
             if learn:

@@ -292,9 +292,12 @@ class Explorer(ABC):
         """Explore ``world``, training ``learner`` on what the sensor sees."""
 
 
-@dataclass(frozen=True, slots=True)
-class State:
+class State(NamedTuple):
     """The agent's state as the learner sees it.
+
+    A NamedTuple rather than a frozen dataclass, like :class:`Step`: the agent builds one per
+    decision, every primitive step in the primitive condition, and a tuple is about half as
+    costly to create (``sopta bench agent``; docs/learning.md).
 
     Attributes:
         winner: index of the winning unit: the discrete state of tabular learners.

@@ -21,6 +21,7 @@ from .interfaces import FeatureLearner, FloatArray, PrimitiveTransitions, State,
 __all__ = [
     "ControlLaw",
     "ControlLawOption",
+    "InitiationRule",
     "LearnedControlLaw",
     "Option",
     "OptionContext",
@@ -260,7 +261,38 @@ def option_names(action_names: Sequence[str], law_names: Sequence[str]) -> list[
     return names
 
 
-class SelfLoopBlocker:
+class InitiationRule(ABC):
+    """An initiation set learned within an episode: which options a distinctive state offers.
+
+    An option's initiation set is the set of states it may start in (Sutton, Precup & Singh,
+    1999). A rule of this kind learns such sets while the episode runs, from what the options
+    did: the agent tells it every option that ran (:meth:`update`) and asks it, before every
+    decision, which options the state offers (:meth:`available`). The options a state offers
+    are those every rule of ``Agent.initiation`` offers; if the rules together offer none, all
+    are offered again (a rule never leaves the learner without a choice). The learner sees the
+    result as ``State.available``.
+
+    A rule sees only the distinctive states (winners) and the options, what the robot itself
+    knows; it never sees the pose. The built-in rules are :class:`SelfLoopBlocker` and
+    :class:`RepeatLimit` (a config names them with ``actions.block_self_loops`` and
+    ``actions.max_repeats``); code that assembles its own ``sopta.Agent`` passes any rule.
+    """
+
+    @abstractmethod
+    def reset(self) -> None:
+        """A new episode begins: forget what was learned in the last one."""
+
+    @abstractmethod
+    def update(self, start: int, option: int, end: int) -> None:
+        """Option ``option`` ran from distinctive state ``start`` and ended in ``end``."""
+
+    @abstractmethod
+    def available(self, state: int) -> NDArray[np.bool_] | None:
+        """The options offered in ``state``: a boolean mask over the options, or None when
+        this rule offers every option (the cheap common case: no mask is built)."""
+
+
+class SelfLoopBlocker(InitiationRule):
     """Initiation sets learned within an episode: an option is not offered again in the
     distinctive state it just failed to leave.
 
@@ -301,7 +333,7 @@ class SelfLoopBlocker:
         return ~self._blocked
 
 
-class RepeatLimit:
+class RepeatLimit(InitiationRule):
     """Initiation sets learned within an episode: an option is offered at most ``limit`` times
     per episode in the same distinctive state.
 

@@ -143,7 +143,7 @@ class SarsaLambda(Learner):
     def _offered(self, state: State) -> np.ndarray:
         """The options ``state`` offers (its ``available`` mask; every option by default)."""
         available = state.available
-        if available is None:
+        if available is None:  # the common case, on every decision: no check, no copy
             return self._every_option
         mask = np.asarray(available, dtype=bool)
         if mask.shape != (self.n_actions,) or not mask.any():
