@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import ast
 import importlib
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -262,12 +263,16 @@ def test_plugins_use_no_name_that_moved_out_of_the_top_level() -> None:
     assert problems == []
 
 
-def test_moved_names_still_work_and_say_where_they_went() -> None:
-    for name, (module, attribute) in sopta.MOVED.items():
-        with pytest.warns(DeprecationWarning, match=f"sopta.{name} moved"):
-            value = getattr(sopta, name)
-        assert value is getattr(importlib.import_module(module), attribute)
-    with pytest.raises(AttributeError):
+def test_names_that_left_the_top_level_say_where_they_went() -> None:
+    # a 0.x release keeps no deprecation aliases: the old name fails and names the new home
+    for name, home in sopta.MOVED.items():
+        assert name not in sopta.__all__
+        with pytest.raises(AttributeError, match=re.escape(f"sopta.{name} is no longer public")):
+            getattr(sopta, name)
+        if home.startswith("sopta."):
+            module, attribute = home.rsplit(".", 1)
+            assert hasattr(importlib.import_module(module), attribute), home
+    with pytest.raises(AttributeError, match="no attribute 'no_such_name'"):
         sopta.no_such_name  # noqa: B018
 
 
@@ -289,6 +294,7 @@ PUBLIC = [
     "Explorer",
     "FeatureLearner",
     "FloatArray",
+    "InitiationRule",
     "IntArray",
     "LearnedControlLaw",
     "Learner",
@@ -299,9 +305,10 @@ PUBLIC = [
     "PluginError",
     "PrimitiveOption",
     "PrimitiveTransitions",
-    "RecordingWorld",
     "Registry",
+    "RepeatLimit",
     "Runner",
+    "SelfLoopBlocker",
     "Sensor",
     "SoptaError",
     "State",

@@ -3,9 +3,11 @@ commands and CI."""
 
 from __future__ import annotations
 
+import importlib
 import re
 from pathlib import Path
 
+import sopta
 from sopta._config.reference import configuration_markdown
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,3 +39,53 @@ def test_docs_links_in_readme_exist() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     for link in re.findall(r"\]\((docs/[^)]+)\)", readme):
         assert (ROOT / link).is_file(), link
+
+
+def _public_api_rows() -> list[str]:
+    guide = (ROOT / "docs" / "plugins.md").read_text(encoding="utf-8")
+    section = guide.split("\n## The public API\n", 1)[1].split("\n## ", 1)[0]
+    return re.findall(r"^\| `([A-Za-z_]+)` \|", section, flags=re.M)
+
+
+def test_every_public_name_is_documented_once_in_the_plugin_guide() -> None:
+    rows = _public_api_rows()
+    assert sorted(rows) == sorted(sopta.__all__), "docs/plugins.md, 'The public API'"
+    assert len(rows) == len(set(rows)), "a name is documented twice"
+
+
+#: ``sopta.<word>`` spans that are not attributes: the entry-point group and config file names
+_NOT_ATTRIBUTES = {"plugins", "yaml"}
+
+
+def _missing_public_names(text: str) -> list[str]:
+    """Every ``sopta.X`` (or ``sopta.module.X``) in a code span of ``text`` that does not exist."""
+    missing = []
+    for span in re.findall(r"`([^`\n]+)`", text):
+        for match in re.finditer(r"(?<![\w.])sopta((?:\.[A-Za-z_]\w*)+)", span):
+            parts = match.group(1)[1:].split(".")
+            if parts[0] in _NOT_ATTRIBUTES or parts[0].startswith("_"):
+                continue
+            owner: object = sopta
+            for i, part in enumerate(parts):
+                if hasattr(owner, part):
+                    owner = getattr(owner, part)
+                    continue
+                try:
+                    owner = importlib.import_module("sopta." + ".".join(parts[: i + 1]))
+                except ImportError:
+                    missing.append("sopta" + match.group(1))
+                    break
+    return missing
+
+
+def test_the_docs_name_no_public_sopta_name_that_does_not_exist() -> None:
+    problems = []
+    for page in [*sorted((ROOT / "docs").glob("*.md")), ROOT / "README.md"]:
+        text = page.read_text(encoding="utf-8")
+        problems += [f"{page.name}: {name}" for name in _missing_public_names(text)]
+    assert problems == []
+
+
+def test_the_missing_name_check_catches_a_class_that_does_not_exist() -> None:
+    text = "`sopta.World`, `sopta.testing.check_world`, `sopta.NoSuchPlanner`, `sopta.yaml`"
+    assert _missing_public_names(text) == ["sopta.NoSuchPlanner"]

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 import sopta
+import sopta.bench
 from sopta_plugins.feature_bench import collect_tmaze_scans, measure_feature_learners
 
 
@@ -16,7 +17,9 @@ def has_tmaze() -> bool:
     return "laser_maze" in sopta.get_registry().components("world")
 
 
-def check_records(records: list[sopta.BenchRecord], dim: int) -> dict[str, sopta.BenchRecord]:
+def check_records(
+    records: list[sopta.bench.BenchRecord], dim: int
+) -> dict[str, sopta.bench.BenchRecord]:
     by_name = {r.name: r for r in records}
     assert len(by_name) == len(records) == 7
     for record in records:

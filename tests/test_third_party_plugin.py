@@ -96,7 +96,7 @@ def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
     modules.add("causal_map")
     assert {f"sopta_gridroom/{m}.py" for m in modules} <= set(files)
     assert {"pyproject.toml", "gridroom.yaml"} <= set(files)
-    assert len(snippets) == 2, "the testing examples are missing"
+    assert len(snippets) == 3, "the testing or initiation-rule examples are missing"
     text = DOC.read_text(encoding="utf-8")
     headings = ("A world", "An explorer", "A feature learner", "A control law", "A learner")
     for heading in (*headings, "A runner", "A causal map"):
@@ -105,7 +105,8 @@ def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
     import sopta
 
     interfaces = (sopta.World, sopta.Explorer, sopta.FeatureLearner, sopta.ControlLaw)
-    for interface in (*interfaces, sopta.Learner, sopta.Runner, sopta.Sensor, sopta.CausalMap):
+    others = (sopta.Learner, sopta.Runner, sopta.Sensor, sopta.CausalMap, sopta.InitiationRule)
+    for interface in (*interfaces, *others):
         for method in sorted(getattr(interface, "__abstractmethods__", ())):
             assert f"`{method}" in text, f"{interface.__name__}.{method} is not documented"
 
@@ -129,6 +130,14 @@ def test_every_component_passes_the_conformance_kit(installed_plugin: Path) -> N
 def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:
     _, snippets = doc_blocks()
     result = _python(snippets[1])
+    assert result.returncode == 0, result.stderr
+
+
+def test_an_initiation_rule_of_ones_own_shapes_the_choice(installed_plugin: Path) -> None:
+    # the guide's rule: the option that just ran is not offered next (the snippet asserts it)
+    _, snippets = doc_blocks()
+    assert "class NoRepeat(sopta.InitiationRule)" in snippets[2]
+    result = _python(snippets[2])
     assert result.returncode == 0, result.stderr
 
 

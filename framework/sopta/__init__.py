@@ -7,17 +7,17 @@ Helpers for particular kinds of plugin live in public submodules of their own:
 - :mod:`sopta.kernels`: the compiled winner search for feature learners;
 - :mod:`sopta.jobs`: job and thread helpers for runners;
 - :mod:`sopta.bench`: the harness for ``sopta bench`` benchmarks;
+- :mod:`sopta.figures`: figure titles that wrap instead of being cut off;
 - :mod:`sopta.testing`: fakes of every interface and the conformance kit (``check_world``, ...).
+
+Each name is documented once, in docs/plugins.md ("The public API"). A name that left the top
+level raises an AttributeError that says where it lives now (a 0.x release keeps no aliases).
 
 Plugins import from these and never from the private ``sopta._*`` modules
 (``tests/test_architecture.py`` enforces it). docs/plugins.md walks through every interface.
 """
 
 from __future__ import annotations
-
-import importlib
-import warnings
-from typing import Any
 
 from ._base.errors import ConfigError, ConfigFieldError, PluginError, SoptaError
 from ._base.inputs import checked_input, checked_samples
@@ -29,7 +29,7 @@ from ._config.registry import Registry, get_registry
 from ._config.safe_yaml import parse_yaml_text
 from ._runtime.agent import Agent, EpisodeRecord, run_episode
 from ._runtime.causal_map import CausalMap, OptionTransitions, Outcomes, StatePoses
-from ._runtime.experience import RecordingWorld, TransitionRecorder
+from ._runtime.experience import TransitionRecorder
 from ._runtime.interfaces import (
     BoolArray,
     BuildContext,
@@ -49,10 +49,13 @@ from ._runtime.interfaces import (
 from ._runtime.options import (
     ControlLaw,
     ControlLawOption,
+    InitiationRule,
     LearnedControlLaw,
     Option,
     OptionContext,
     PrimitiveOption,
+    RepeatLimit,
+    SelfLoopBlocker,
 )
 
 __all__ = [
@@ -73,6 +76,7 @@ __all__ = [
     "Explorer",
     "FeatureLearner",
     "FloatArray",
+    "InitiationRule",
     "IntArray",
     "LearnedControlLaw",
     "Learner",
@@ -83,9 +87,10 @@ __all__ = [
     "PluginError",
     "PrimitiveOption",
     "PrimitiveTransitions",
-    "RecordingWorld",
     "Registry",
+    "RepeatLimit",
     "Runner",
+    "SelfLoopBlocker",
     "Sensor",
     "SoptaError",
     "State",
@@ -106,10 +111,10 @@ __all__ = [
     "state_int",
 ]
 
-#: names that moved out of the top level: name -> (module, attribute there)
-MOVED: dict[str, tuple[str, str]] = {
+#: names that left the top level: name -> where it lives now (an AttributeError says so)
+MOVED: dict[str, str] = {
     **{
-        name: ("sopta.kernels", name)
+        name: f"sopta.kernels.{name}"
         for name in (
             "WINNER_NOT_FINITE",
             "WINNER_NO_UNITS",
@@ -123,24 +128,20 @@ MOVED: dict[str, tuple[str, str]] = {
         )
     },
     **{
-        name: ("sopta.jobs", name)
+        name: f"sopta.jobs.{name}"
         for name in ("THREAD_ENV_VARS", "JobFailure", "available_cores", "limit_threads", "run_job")
     },
-    **{name: ("sopta.bench", name) for name in ("BenchRecord", "measure_rate", "ratio_record")},
-    "hookspec": ("sopta._config.hookspecs", "hookspec"),
-    "ENTRY_POINT_GROUP": ("sopta._config.registry", "ENTRY_POINT_GROUP"),
+    **{name: f"sopta.bench.{name}" for name in ("BenchRecord", "measure_rate", "ratio_record")},
+    "RecordingWorld": "the core (it records the exploration walk; plugins do not need it)",
+    "hookspec": "the core (plugins implement hooks with sopta.hookimpl)",
+    "ENTRY_POINT_GROUP": 'the core (the entry-point group is "sopta.plugins")',
 }
 
 
-def __getattr__(name: str) -> Any:
-    """The old top-level names still work, with a DeprecationWarning naming their new home."""
-    if name not in MOVED:
-        raise AttributeError(f"module 'sopta' has no attribute {name!r}")
-    module, attribute = MOVED[name]
-    home = (
-        f"use {module}.{attribute}"
-        if not module.startswith("sopta._")
-        else "it is internal to the core; plugins do not need it"
-    )
-    warnings.warn(f"sopta.{name} moved: {home}", DeprecationWarning, stacklevel=2)
-    return getattr(importlib.import_module(module), attribute)
+def __getattr__(name: str) -> object:
+    """A name that left the top level: say where it lives now."""
+    if name in MOVED:
+        raise AttributeError(
+            f"sopta.{name} is no longer public at the top level: see {MOVED[name]}"
+        )
+    raise AttributeError(f"module 'sopta' has no attribute {name!r}")
