@@ -112,8 +112,17 @@ def sopta_control_laws() -> list[sopta.ComponentSpec]:
             lambda c, x: FakeControlLaw(c.max_steps),
             RepeatConfig,
             "repeat",
+            default_order=0,
+            short_name="tf",
         ),
-        sopta.ComponentSpec("hill_climbing", lambda c, x: FakeControlLaw(1), ClimbConfig, "one"),
+        sopta.ComponentSpec(
+            "hill_climbing",
+            lambda c, x: FakeControlLaw(1),
+            ClimbConfig,
+            "one",
+            default_order=1,
+            short_name="hillclimb",
+        ),
     ]
 
 

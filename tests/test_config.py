@@ -266,3 +266,88 @@ def test_a_condition_set_to_null_is_left_out(tmp_path: Path) -> None:
     child = tmp_path / "child.yaml"
     child.write_text("extends: base.yaml\nconditions:\n  primitive: null\n  fast: {}\n")
     assert list(load_experiment(child).conditions) == ["options", "fast"]
+
+
+# -- the default high-level action comes from the control-law plugins ------------------------
+class _WallConfig(sopta.ComponentConfig):
+    type: Literal["wall_following"] = "wall_following"
+
+
+class _StopConfig(sopta.ComponentConfig):
+    type: Literal["stop"] = "stop"
+
+
+class _OwnLaws:
+    """Laws of a third party: not the paper's names, one marked as the default, one not."""
+
+    @sopta.hookimpl
+    def sopta_control_laws(self) -> list[sopta.ComponentSpec]:
+        return [
+            sopta.ComponentSpec(
+                "wall_following",
+                lambda c, x: None,
+                _WallConfig,
+                "wall",
+                default_order=0,
+                short_name="wf",
+            ),
+            sopta.ComponentSpec("stop", lambda c, x: None, _StopConfig, "stop"),
+        ]
+
+
+def _laws_only(*plugins: tuple[object, str]) -> sopta.Registry:
+    registry = sopta.Registry()
+    for plugin, name in plugins:
+        registry.register(plugin, name=name)
+    return registry
+
+
+def test_the_default_laws_are_those_the_plugins_mark_not_the_papers_names() -> None:
+    options = _options_model(_laws_only((_OwnLaws(), "own")))
+    assert [law.type for law in options().laws] == ["wall_following"]
+    # the fake plugin's laws carry the paper's names and say they are its default, in order
+    options = _options_model(fake_plugin.registry())
+    assert [law.type for law in options().laws] == ["trajectory_following", "hill_climbing"]
+
+
+def _options_model(registry: sopta.Registry) -> type:
+    actions = build_models(registry).agent.model_fields["actions"].annotation
+    return next(m for m in actions.__args__ if m.model_fields["type"].default == "options")
+
+
+def test_without_default_laws_an_options_section_must_name_its_laws() -> None:
+    class PaperNameNoDefault:
+        """A law named like the paper's that does not say it is a default."""
+
+        @sopta.hookimpl
+        def sopta_control_laws(self) -> list[sopta.ComponentSpec]:
+            return [sopta.ComponentSpec("trajectory_following", lambda c, x: None, _TfConfig, "")]
+
+    options = _options_model(_laws_only((PaperNameNoDefault(), "paper_name")))
+    with pytest.raises(ValidationError, match="laws"):
+        options.model_validate({"type": "options"})
+    named = options.model_validate({"type": "options", "laws": [{"type": "trajectory_following"}]})
+    assert [law.type for law in named.laws] == ["trajectory_following"]
+
+
+class _TfConfig(sopta.ComponentConfig):
+    type: Literal["trajectory_following"] = "trajectory_following"
+
+
+def test_a_default_order_or_short_name_outside_a_control_law_is_refused() -> None:
+    class Misplaced:
+        @sopta.hookimpl
+        def sopta_worlds(self) -> list[sopta.ComponentSpec]:
+            return [
+                sopta.ComponentSpec("stop", lambda c, x: None, _StopConfig, "", default_order=0)
+            ]
+
+    with pytest.raises(sopta.PluginError, match="world 'stop' sets default_order, a control-law"):
+        _laws_only((Misplaced(), "misplaced")).components("world")
+
+
+def test_option_names_use_the_laws_short_names() -> None:
+    from sopta._runtime.options import option_names
+
+    names = option_names(["ahead"], ["wall_following", "stop"], {"wall_following": "wf"})
+    assert names == ["wf-ahead-then-stop"]

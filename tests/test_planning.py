@@ -145,6 +145,34 @@ def test_sopta_plan_refuses_a_goal_outside_the_free_space(trained: Path, capsys)
     assert "expected X,Y" in capsys.readouterr().err
 
 
+CORRIDOR = """\
+name: corridor-plan
+plugins: [fake_plugin, causal_map]
+runs: 1
+episodes: 3
+agent:
+  world: {type: corridor}
+  explorer: {type: fake_explorer}
+  feature_learner: {type: fixed_prototypes, units: 4}
+  actions: {type: options}
+  learner: {type: fake_learner}
+"""
+
+
+def test_sopta_plan_says_when_a_world_cannot_move_its_goal(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    # a third-party world (the kit's corridor) implements neither goal_region nor move_goal:
+    # plan must say so through the World interface, not write a goal into its config
+    config = tmp_path / "corridor.yaml"
+    config.write_text(CORRIDOR, encoding="utf-8")
+    out = tmp_path / "out"
+    run_experiment(load_experiment(config, []), out, quiet=True)
+    assert (out / "conditions" / "default" / "run-0" / "causal_map.npz").is_file()
+    assert main(["plan", str(out), "--goal", "3,0"]) == 2
+    err = capsys.readouterr().err
+    assert "sopta plan --goal: world 'corridor': FakeWorld cannot move its goal" in err
+    assert "Traceback" not in err
+
+
 def test_greedy_episodes_during_training_change_no_training_number(tmp_path: Path) -> None:
     """evaluation.greedy_every adds greedy episodes between training episodes: the training
     logs are those of the experiment without them, and the curve says when the greedy policy

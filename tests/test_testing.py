@@ -81,6 +81,72 @@ class CollisionNotUndone(FakeWorld):
         return self.observe(), collided
 
 
+class MovableGoal(FakeWorld):
+    """The corridor with a goal point that can move: the episode ends within 0.5 of it."""
+
+    def __init__(self, length: int = 10, max_steps: int = 100) -> None:
+        super().__init__(length=length, max_steps=max_steps)
+        self.point = np.array([float(length), 0.0])
+
+    def step(self, action: int) -> sopta.Step:
+        step = super().step(action)
+        at_goal = bool(np.hypot(*(self._pose[:2] - self.point)) <= 0.5)
+        truncated = step.truncated and not at_goal
+        return step._replace(terminated=at_goal, truncated=truncated)
+
+    def goal_region(self) -> tuple[np.ndarray, float]:
+        return self.point.copy(), 0.5
+
+    def move_goal(self, goal: np.ndarray) -> None:
+        point = np.asarray(goal, dtype=np.float64)
+        if point.shape != (2,) or not np.all(np.isfinite(point)):
+            raise sopta.SoptaError(f"corridor: a goal is a finite (x, y), got {goal!r}")
+        self.point = point.copy()
+
+
+class GoalWithoutRegion(MovableGoal):
+    def goal_region(self) -> None:  # type: ignore[override]
+        return None
+
+
+class GoalIgnoredByTheTask(MovableGoal):
+    def move_goal(self, goal: np.ndarray) -> None:
+        super().move_goal(goal)
+        self.point = np.array([float(self.length), 0.0])  # the task keeps its old goal...
+        self.told = np.asarray(goal, dtype=np.float64)
+
+    def goal_region(self) -> tuple[np.ndarray, float]:
+        return getattr(self, "told", self.point).copy(), 0.5  # ...while it says it moved
+
+
+class AnyGoalAccepted(MovableGoal):
+    def move_goal(self, goal: np.ndarray) -> None:
+        self.point = np.resize(np.asarray(goal, dtype=np.float64), 2)
+
+
+def test_check_world_accepts_a_movable_goal_and_skips_a_world_without_one() -> None:
+    results = {r.check: r for r in check_world(lambda ctx: MovableGoal(6, 40), on_fail="return")}
+    assert results["check_world_goal"].status == "passed"
+    results = {r.check: r for r in check_world(lambda ctx: FakeWorld(6), on_fail="return")}
+    assert results["check_world_goal"].status == "skipped"
+
+
+@pytest.mark.parametrize(
+    ("world", "fragment"),
+    [
+        (GoalWithoutRegion, "World.goal_region() is None"),
+        (GoalIgnoredByTheTask, "termination must follow the goal"),
+        (AnyGoalAccepted, "World.move_goal was accepted (expected sopta.SoptaError)"),
+    ],
+)
+def test_check_world_catches_a_goal_that_does_not_move(
+    world: type[FakeWorld], fragment: str
+) -> None:
+    problems = failed(check_world(lambda ctx: world(length=6, max_steps=40), on_fail="return"))
+    assert "check_world_goal" in problems, problems
+    assert fragment in problems["check_world_goal"]
+
+
 @pytest.mark.parametrize(
     ("world", "check", "fragment"),
     [

@@ -246,6 +246,37 @@ def test_reaching_the_goal_terminates_with_equation_1():
     assert result.reward == pytest.approx(0.1 * (d0 - _manhattan_mm(world.pose, world.goal)))
 
 
+def test_a_moved_goal_is_what_the_task_ends_at_and_pays_for():
+    world = _world()
+    assert np.array_equal(world.goal_region()[0], [5.0, 0.5]) and world.goal_region()[1] == 0.5
+    world.move_goal(np.array([9.5, 5.0]))  # the end of the right arm
+    centre, radius = world.goal_region()
+    assert np.array_equal(centre, [9.5, 5.0]) and radius == 0.5
+    world.reset(np.random.default_rng(0), pose=np.array([5.0, 1.1, -math.pi / 2]))
+    assert not any(world.step(0).done for _ in range(5))  # the old goal ends nothing now
+    world.reset(np.random.default_rng(0), pose=np.array([8.8, 5.0, 0.0]))  # facing the new one
+    d0 = _manhattan_mm(world.pose, centre)
+    while not (result := world.step(0)).done:
+        pass
+    assert result.terminated and math.dist(world.pose[:2], centre) <= 0.5
+    assert result.reward == pytest.approx(0.1 * (d0 - _manhattan_mm(world.pose, centre)))
+
+
+@pytest.mark.parametrize(
+    ("goal", "message"),
+    [
+        ([1.0, 1.0], "the goal \\(1, 1\\)"),
+        ([np.nan, 5.0], "a goal is a finite point"),
+        ([9.5, 5.0, 0.0], "a goal is a finite point"),
+    ],
+)
+def test_a_goal_the_robot_cannot_reach_is_refused(goal, message):
+    world = _world()
+    with pytest.raises(sopta.SoptaError, match=message):
+        world.move_goal(np.array(goal))
+    assert np.array_equal(world.goal_region()[0], [5.0, 0.5])
+
+
 def test_a_collision_on_the_last_step_adds_to_equation_1():
     world = _world(max_steps=3)
     world.reset(np.random.default_rng(0), pose=np.array([1.0, 5.8, math.pi / 2]))

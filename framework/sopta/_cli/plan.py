@@ -1,9 +1,10 @@
 """``sopta plan DIR --goal X,Y``: reach a new goal by planning on each run's causal map.
 
 For every complete run of every condition with high-level actions (or the one named): the
-robot starts at the world's start pose, in the run's world with its goal moved to (X, Y) (same
-goal radius), and acts by :class:`CausalMapPlanner` on the run's causal map, with the run's
-features and options and no new learning. Per run: reached_goal, decisions, steps; pooled:
+robot starts at the world's start pose, in the run's world with its goal moved to (X, Y)
+(``World.move_goal``; the radius is the world's, ``World.goal_region``), and acts by
+:class:`CausalMapPlanner` on the run's causal map, with the run's features and options and no
+new learning. Per run: reached_goal, decisions, steps; pooled:
 the share of runs that reached it, and the median decisions and steps of those that did.
 """
 
@@ -22,6 +23,7 @@ from .._config.registry import Registry, get_registry
 from .._experiment.assembly import build_options, build_world, seeds_for
 from .._experiment.jobs import feature_hash, load_causal_map, load_features, load_fitted_laws
 from .._experiment.store import ResultsStore, finite_json, read_json
+from .._runtime.interfaces import World
 from .._runtime.options import OptionContext, RepeatLimit, SelfLoopBlocker
 from .map import conditions_with_options
 
@@ -45,8 +47,6 @@ def plan_run(
     """One planned episode of run ``run`` of ``condition`` to ``goal``."""
     meta = read_json(store.experiment_file)
     agent = dict(meta["config"]["conditions_resolved"][condition])
-    world_section = {**agent["world"], "goal": {"x": float(goal[0]), "y": float(goal[1])}}
-    agent = {**agent, "world": world_section}
     agent_config: Any = build_models(registry).agent.model_validate(agent)
     result = store.read_result(condition, run)
     feature_set = int(result.get("feature_set", run))
@@ -55,10 +55,10 @@ def plan_run(
     causal_map = load_causal_map(registry, store.run_dir(condition, run) / "causal_map.npz")
     seeds = seeds_for(seed, run)
     world = build_world(agent_config, registry, config_dir, seeds["world"])
+    centre, radius = _moved_goal(world, agent_config.world.type, goal)
     options = build_options(agent_config, registry, world, config_dir)
     load_fitted_laws(store, agent, fhash, feature_set, options, condition)
-    radius = float(getattr(agent_config.world, "goal_radius", 0.5))
-    planner = CausalMapPlanner(causal_map, np.array(goal), radius)
+    planner = CausalMapPlanner(causal_map, centre, radius)
     rules = (
         SelfLoopBlocker(len(options)),
         RepeatLimit(causal_map.n_states, len(options), PLAN_MAX_REPEATS),
@@ -89,6 +89,25 @@ def plan_run(
         # what the plan expected from the start state (None: the map knows no way)
         "expected_steps": _finite(float(planner.plan.cost[start])),
     }
+
+
+def _moved_goal(
+    world: World, world_type: str, goal: tuple[float, float]
+) -> tuple[np.ndarray, float]:
+    """Move the world's goal through the World interface; return the region it now has."""
+    where = f"sopta plan --goal: world {world_type!r}"
+    try:
+        world.move_goal(np.array(goal, dtype=np.float64))
+    except SoptaError as exc:
+        raise SoptaError(f"{where}: {exc}") from None
+    region = world.goal_region()
+    if region is None:
+        raise SoptaError(
+            f"{where} moved its goal but gives no goal_region(), so the planner cannot find "
+            "the states nearest it"
+        )
+    centre, radius = region
+    return np.asarray(centre, dtype=np.float64), float(radius)
 
 
 def _finite(value: float) -> float | None:

@@ -93,24 +93,33 @@ def build_models(registry: Registry) -> ConfigModels:
         for kind in registry.kinds()
     }
     law_union = _union(by_kind["control_law"], "control_law")
-    law_defaults = [
-        m() for m in by_kind["control_law"] if m.model_fields["type"].default in _PAPER_LAWS
-    ]
-    law_defaults.sort(key=lambda m: _PAPER_LAWS.index(m.type))  # type: ignore[attr-defined]
+    # the default high-level action is what the control-law plugins say it is (default_order)
+    default_laws = sorted(
+        (c.spec for c in registry.components("control_law").values()),
+        key=lambda spec: (spec.default_order is None, spec.default_order, spec.name),
+    )
+    law_defaults = [s.config_model() for s in default_laws if s.default_order is not None]
+    laws_default: Any = (
+        Field(
+            default_factory=lambda: list(law_defaults),
+            min_length=1,
+            description="control laws each option runs in order, bound to its primitive "
+            "(default: the laws the control-law plugins mark with default_order)",
+        )
+        if law_defaults
+        else Field(
+            min_length=1,
+            description="control laws each option runs in order, bound to its primitive (no "
+            "installed plugin gives defaults: name them)",
+        )
+    )
     option_actions = create_model(
         "OptionActions",
         __base__=_Strict,
         __doc__="High-level actions: one option per primitive, running the control laws in order "
-        "(the paper's tf-<action>-then-hillclimb).",
+        "(with the paper's laws, its tf-<action>-then-hillclimb).",
         type=(_OPTIONS_LITERAL, "options"),
-        laws=(
-            list[law_union],  # type: ignore[valid-type]
-            Field(
-                default_factory=lambda: list(law_defaults),
-                min_length=1,
-                description="control laws each option runs in order, bound to its primitive",
-            ),
-        ),
+        laws=(list[law_union], laws_default),  # type: ignore[valid-type]
         block_self_loops=(
             bool,
             Field(
@@ -223,7 +232,6 @@ def build_models(registry: Registry) -> ConfigModels:
     return ConfigModels(experiment=experiment, agent=agent, positions=positions)
 
 
-_PAPER_LAWS = ["trajectory_following", "hill_climbing"]
 _OPTIONS_LITERAL: Any = Literal["options"]
 
 

@@ -92,6 +92,12 @@ class ComponentSpec:
         load: optional ``load(path) -> component`` that restores a component of this type
             saved with its ``save`` method (feature learners provide it, so that
             ``sopta plot features FILE`` can open any saved feature set).
+        default_order: control laws only: this law's place in the laws of an options section
+            that names none (``actions: {type: options}``), with its default config; the laws
+            that set it, in this order, are the default high-level action (the paper's are
+            trajectory following, 0, then hill climbing, 1). None: not a default law.
+        short_name: control laws only: the law's label in option names (``tf`` gives
+            ``tf-ahead-then-...``); None: its name.
     """
 
     name: str
@@ -99,6 +105,8 @@ class ComponentSpec:
     config_model: type[ComponentConfig]
     description: str
     load: Callable[[Any], Any] | None = None
+    default_order: int | None = None
+    short_name: str | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -416,6 +416,24 @@ def _validate_spec(kind: str, spec: object, provider: Provider) -> None:
         raise PluginError(f"{provider}: {kind} name {spec.name!r} must match [a-z][a-z0-9_]*")
     if not callable(spec.factory):
         raise PluginError(f"{provider}: {kind} {spec.name!r} has a factory that is not callable")
+    for law_field in ("default_order", "short_name"):
+        if getattr(spec, law_field) is not None and kind != "control_law":
+            raise PluginError(
+                f"{provider}: {kind} {spec.name!r} sets {law_field}, a control-law field"
+            )
+    order = spec.default_order
+    if order is not None and (type(order) is not int or order < 0):
+        raise PluginError(
+            f"{provider}: control_law {spec.name!r} default_order must be an int >= 0, got "
+            f"{order!r}"
+        )
+    if spec.short_name is not None and not (
+        isinstance(spec.short_name, str) and _NAME_RE.match(spec.short_name)
+    ):
+        raise PluginError(
+            f"{provider}: control_law {spec.name!r} short_name must match [a-z][a-z0-9_]*, got "
+            f"{spec.short_name!r}"
+        )
     model = spec.config_model
     if not (isinstance(model, type) and issubclass(model, ComponentConfig)):
         raise PluginError(

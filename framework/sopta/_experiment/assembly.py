@@ -22,6 +22,7 @@ from .._runtime.experience import TransitionRecorder
 from .._runtime.interfaces import BuildContext, ExplorationReport, FeatureLearner, World
 from .._runtime.options import (
     ControlLawOption,
+    InitiationRule,
     Option,
     PrimitiveOption,
     RepeatLimit,
@@ -29,7 +30,14 @@ from .._runtime.options import (
     option_names,
 )
 
-__all__ = ["build_agent", "build_options", "build_world", "learn_features", "seeds_for"]
+__all__ = [
+    "build_agent",
+    "build_options",
+    "build_world",
+    "law_short_names",
+    "learn_features",
+    "seeds_for",
+]
 
 
 def seeds_for(base_seed: int, run: int) -> dict[str, int]:
@@ -73,6 +81,12 @@ def learn_features(
     return learner, report
 
 
+def law_short_names(registry: Registry, law_types: list[str]) -> dict[str, str | None]:
+    """Each law's label in option names, as its plugin gives it (``ComponentSpec.short_name``)."""
+    known = registry.components("control_law")
+    return {t: known[t].spec.short_name if t in known else None for t in law_types}
+
+
 def build_options(
     agent_config: Any, registry: Registry, world: World, config_dir: Path
 ) -> list[Option]:
@@ -81,7 +95,7 @@ def build_options(
     if actions.type == "primitive":
         return [PrimitiveOption(a, name) for a, name in enumerate(names)]
     law_types = [law.type for law in actions.laws]
-    labels = option_names(names, law_types)
+    labels = option_names(names, law_types, law_short_names(registry, law_types))
     ctx = BuildContext(config_dir=config_dir)
     return [
         ControlLawOption(
@@ -131,10 +145,8 @@ def build_agent(
     )
 
 
-def _initiation_rules(
-    actions: Any, n_states: int, n_options: int
-) -> tuple[SelfLoopBlocker | RepeatLimit, ...]:
-    rules: list[SelfLoopBlocker | RepeatLimit] = []
+def _initiation_rules(actions: Any, n_states: int, n_options: int) -> tuple[InitiationRule, ...]:
+    rules: list[InitiationRule] = []
     if getattr(actions, "block_self_loops", False):
         rules.append(SelfLoopBlocker(n_options))
     limit = getattr(actions, "max_repeats", None)

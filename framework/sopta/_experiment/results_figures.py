@@ -121,8 +121,7 @@ def _draw_option_graph(
         return None
     greedy = read_json(greedy_file)
     causal_map = load_causal_map(registry, map_file)
-    names = sorted(set(greedy.get("options") or []), key=(greedy.get("options") or []).index)
-    option_names = _option_names(world, agent_dict, names)
+    option_names = _option_names(registry, world, agent_dict)
     path = store.root / "figures" / f"option_graph_{condition}.png"
     try:
         plot_option_graph(
@@ -139,12 +138,15 @@ def _draw_option_graph(
     return path
 
 
-def _option_names(world: World, agent_dict: dict[str, Any], seen: list[str]) -> list[str]:
+def _option_names(registry: Registry, world: World, agent_dict: dict[str, Any]) -> list[str]:
     """The options' names in index order (the core's names: tf-<action>-then-...)."""
     from .._runtime.options import option_names
+    from .assembly import law_short_names
 
     laws = [law["type"] for law in agent_dict["actions"].get("laws", [])]
-    return option_names(world.action_names, laws) if laws else list(world.action_names)
+    if not laws:
+        return list(world.action_names)
+    return option_names(world.action_names, laws, law_short_names(registry, laws))
 
 
 def _greedy_to_draw(store: ResultsStore, condition: str) -> Path | None:

@@ -17,6 +17,7 @@ from typing import Any, NamedTuple, TypeVar
 import numpy as np
 from numpy.typing import NDArray
 
+from .._base.errors import SoptaError
 from .._base.inputs import checked_input, checked_samples
 
 FloatArray = NDArray[np.float64]
@@ -186,6 +187,25 @@ class World(ABC):
         """Draw the map (walls, free space, start, goal) into a matplotlib ``Axes`` in world
         coordinates, so that figures can draw on top of it (the option graph). Optional."""
         raise NotImplementedError(f"{type(self).__name__} cannot draw its map")
+
+    def goal_region(self) -> tuple[FloatArray, float] | None:
+        """The task's goal as a place in the map's frame: ``(centre, radius)``, the point
+        ``(x, y)`` and the distance from it within which the world's own termination ends the
+        episode at the goal. What a command needs to know of a goal (``sopta plan`` looks for
+        the states nearest it); the world's reward and termination stay the judges of when it
+        is reached. Default: None, the task's goal is not a place the world can name."""
+        return None
+
+    def move_goal(self, goal: FloatArray) -> None:
+        """Move the task's goal to the point ``goal`` (x, y in the map's frame) for the
+        episodes that follow; the radius stays, and the world's own reward and termination
+        then say when the new goal is reached (``sopta plan --goal`` uses it). A point that is
+        not finite, not of shape (2,), or where the robot cannot be or cannot get to raises
+        SoptaError. Default: the world's goal cannot be moved (SoptaError saying so)."""
+        raise SoptaError(
+            f"{type(self).__name__} cannot move its goal (the world does not implement "
+            "World.move_goal)"
+        )
 
 
 class FeatureLearner(ABC):

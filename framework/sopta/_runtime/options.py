@@ -8,7 +8,7 @@ paper therefore go through the same code path: ``Option.execute(ctx)``.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -230,7 +230,7 @@ class PrimitiveOption(Option):
 class ControlLawOption(Option):
     """A high-level action: control laws run in order, each bound to the option's primitive.
 
-    With laws (trajectory_following, hill_climbing) this is the paper's
+    With the paper's laws (trajectory following, then hill climbing) this is its
     ``tf-<action>-then-hillclimb``.
     """
 
@@ -248,14 +248,20 @@ class ControlLawOption(Option):
             law.run(ctx, self.action)
 
 
-def option_names(action_names: Sequence[str], law_names: Sequence[str]) -> list[str]:
-    """Paper-style names, e.g. ``tf-ahead-then-hillclimb`` for laws (tf, hc)."""
-    short = {"trajectory_following": "tf", "hill_climbing": "hillclimb"}
+def option_names(
+    action_names: Sequence[str],
+    law_names: Sequence[str],
+    short_names: Mapping[str, str | None] | None = None,
+) -> list[str]:
+    """Paper-style names, ``<law 1>-<action>-then-<law 2>...``, each law by its short name
+    when its plugin gives one (``ComponentSpec.short_name``): ``tf-ahead-then-hillclimb`` for
+    the paper's laws."""
+    short = short_names or {}
     names = []
     for action in action_names:
         parts = []
         for i, law in enumerate(law_names):
-            tag = short.get(law, law)
+            tag = short.get(law) or law
             parts.append(f"{tag}-{action}" if i == 0 else tag)
         names.append("-then-".join(parts))
     return names

@@ -192,6 +192,8 @@ def sopta_control_laws() -> list[ComponentSpec]:
             config_model=TrajectoryFollowingConfig,
             description="repeat the option's primitive until a new prototype wins (or a "
             "collision, or a cap)",
+            default_order=0,  # the paper's high-level action: trajectory following first...
+            short_name="tf",
         ),
         ComponentSpec(
             name="hill_climbing",
@@ -199,6 +201,8 @@ def sopta_control_laws() -> list[ComponentSpec]:
             config_model=HillClimbingConfig,
             description="climb the winning unit's activation on gradients measured by "
             "lookahead (peek) or sampled by moving there and back",
+            default_order=1,  # ...then hill climbing
+            short_name="hillclimb",
         ),
         ComponentSpec(
             name="learned_hill_climbing",

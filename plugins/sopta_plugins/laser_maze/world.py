@@ -276,6 +276,33 @@ class LaserMazeWorld(sopta.World):
             )
         return start, goal
 
+    # -- the goal ------------------------------------------------------------------------------
+    def goal_region(self) -> tuple[np.ndarray, float]:
+        """The goal point and ``goal_radius``: the episode terminates within it."""
+        return self.goal.copy(), float(self.config.goal_radius)
+
+    def move_goal(self, goal: np.ndarray) -> None:
+        """Move the goal to ``goal`` (x, y in metres), checked as a config's goal is: in free
+        space with room for the robot, and in the start's part of the map."""
+        point = np.asarray(goal, dtype=np.float64)
+        if point.shape != (2,) or not np.all(np.isfinite(point)):
+            raise sopta.SoptaError(
+                f"laser_maze: a goal is a finite point (x, y) in metres, got {goal!r}"
+            )
+        x, y = float(point[0]), float(point[1])
+        g = self.geometry
+        problem = g.pose_problem(x, y, self.config.robot_radius)
+        if problem is not None:
+            raise sopta.SoptaError(f"laser_maze: the goal ({x:g}, {y:g}) {problem} ({g.source})")
+        start = (float(self.start_pose[0]), float(self.start_pose[1]))
+        if not g.same_part(start, (x, y)):
+            raise sopta.SoptaError(
+                f"laser_maze: the goal ({x:g}, {y:g}) is in another part of the map than the "
+                f"start ({g.source})"
+            )
+        self.goal = point.copy()
+        self._gx, self._gy = x, y
+
     # -- state -------------------------------------------------------------------------------
     @property
     def pose(self) -> np.ndarray:

@@ -4,11 +4,13 @@ from __future__ import annotations
 
 import tempfile
 from collections.abc import Callable, Iterator
+from functools import partial
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ..._base.errors import SoptaError
 from ..._runtime.interfaces import BuildContext, Sensor, Step, World
 from ._core import Maker, Skip, expect, expect_built, expect_soptaerror
 
@@ -27,6 +29,18 @@ def _is_observation(value: Any, size: int) -> str | None:
 
 def _refused(call: Callable[[int], object], action: int, what: str) -> str | None:
     return expect_soptaerror(lambda: call(action), what)
+
+
+def _goal_region_problem(region: Any) -> str | None:
+    if not isinstance(region, tuple) or len(region) != 2:
+        return f"got {region!r}"
+    centre, radius = region
+    centre = np.asarray(centre)
+    if centre.shape != (2,) or not np.all(np.isfinite(centre)):
+        return f"the centre is {centre!r}"
+    if not isinstance(radius, (float, int, np.floating)) or not 0.0 < radius < np.inf:
+        return f"the radius is {radius!r}"
+    return None
 
 
 def _is_bool(value: Any) -> bool:
@@ -274,6 +288,54 @@ class _WorldChecks:
         found = [p for p in problems if p is not None]
         expect(not found, "; ".join(found) + f" (actions are 0..{world.n_actions - 1})")
 
+    def goal(self) -> None:
+        world = self.fresh()
+        movable = type(world).move_goal is not World.move_goal
+        region = world.goal_region()
+        if region is None and not movable:
+            raise Skip("the world names no goal region and cannot move its goal")
+        expect(
+            region is not None,
+            "World.move_goal is implemented but World.goal_region() is None: a world that moves "
+            "its goal must say where it is",
+        )
+        assert region is not None
+        problem = _goal_region_problem(region)
+        expect(
+            problem is None, f"World.goal_region() must be (centre (x, y), radius > 0): {problem}"
+        )
+        if not movable:
+            return
+        for bad in (np.array([np.nan, 0.0]), np.zeros(3)):
+            refused = expect_soptaerror(partial(world.move_goal, bad), "World.move_goal")
+            expect(refused is None, f"{refused} for the goal {bad.tolist()}")
+        # the goal moved to the start: some primitive step from there must end at the goal
+        world.reset(self.rng())
+        start = world.pose[:2].copy()
+        refused = None
+        try:
+            world.move_goal(start.copy())
+        except SoptaError as exc:
+            refused = str(exc)
+        expect(
+            refused is None,
+            f"World.move_goal({start.tolist()}), the start position, raised SoptaError: {refused}",
+        )
+        moved = world.goal_region()
+        expect(
+            moved is not None and np.allclose(moved[0], start),
+            f"after World.move_goal({start.tolist()}) World.goal_region() is {moved!r}",
+        )
+        ended = []
+        for action in range(world.n_actions):
+            world.reset(self.rng())
+            ended.append(bool(world.step(action).terminated))
+        expect(
+            any(ended),
+            f"after World.move_goal({start.tolist()}) (the start) no primitive step from the "
+            "start ended the episode at the goal: the world's termination must follow the goal",
+        )
+
     def render(self, enabled: bool) -> Callable[[], None]:
         def check() -> None:
             if not enabled:
@@ -310,5 +372,6 @@ def world_checks(
         ("check_world_place_then_observe", c.place_then_observe),
         ("check_world_coverage", c.coverage),
         ("check_world_refuses_bad_actions", c.refuses_bad_actions),
+        ("check_world_goal", c.goal),
         ("check_world_render", c.render(render)),
     ]
