@@ -2,7 +2,9 @@
 conditions, on the paper's T-maze with the paper's feature learner and learner.
 
 Baseline, measured in the same run: the world's own step rate (random actions, no features,
-no learning), so the ratio shows what the agent layers cost on top of the simulator.
+no learning), so the ratio shows what the agent layers cost on top of the simulator. The
+primitive condition also runs without the causal map (``agent.causal_map: null``), which shows
+what recording it costs per decision.
 """
 
 from __future__ import annotations
@@ -62,8 +64,15 @@ def run_agent_benchmark(quick: bool) -> list[BenchRecord]:
     _world_rate(world, 1_000, rng)  # warm-up (compilation)
     world_rate = Rate.of([_world_rate(world, min_steps, rng) for _ in range(repeats)])
     records = [ratio_record("world.step alone (random actions)", world_rate, "steps/s")]
-    for condition in ("primitive", "options"):
-        config = models.agent.model_validate({**base, "actions": {"type": condition}})
+    # the primitive condition once more without recording the causal map (agent.causal_map:
+    # null): what the recording costs a loop that decides on every step
+    variants = {
+        "primitive": {"actions": {"type": "primitive"}},
+        "primitive without causal map": {"actions": {"type": "primitive"}, "causal_map": None},
+        "options": {"actions": {"type": "options"}},
+    }
+    for condition, changes in variants.items():
+        config = models.agent.model_validate({**base, **changes})
         agent = build_agent(
             config, registry, features, config_dir=config_dir, seeds=seeds_for(0, 0)
         )

@@ -8,6 +8,7 @@ components come assembled from a config (``sopta._experiment.assembly``) or by h
 from __future__ import annotations
 
 import time
+from array import array
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -136,47 +137,51 @@ class _TransitionBuffer:
     """One episode's option executions, handed to the causal map in one batch at its end.
 
     The primitive condition decides on every step, so what a decision costs here is paid on
-    every step: the seven numbers of an execution are appended to one flat list and the pose
-    array as ``World.pose`` returns it to another (no tuple per row to unpack, no ``tolist``
-    of the pose), and numpy builds the columns once per episode.
+    every step. A decision therefore records only what cannot be derived afterwards: the
+    option, the state it ended in, the episode's step count and return so far (typed arrays,
+    no Python objects to convert later) and the pose array ``World.pose`` returns. The rest
+    follows from the loop: an option starts where the last one ended (the first where the
+    episode began), its steps and reward are the differences of the running totals (the same
+    float subtraction as ``return_now - return_before``), and only the episode's last option
+    can end at the goal or at the step cap.
     """
 
-    __slots__ = ("numbers", "poses")
+    __slots__ = ("ends", "first_state", "options", "poses", "returns", "steps")
 
-    #: (state, option, next_state, steps, reward, terminated, truncated) per execution
-    WIDTH = 7
-
-    def __init__(self) -> None:
-        self.numbers: list[float] = []
+    def __init__(self, first_state: int) -> None:
+        self.first_state = first_state
+        self.options = array("q")
+        self.ends = array("q")
+        self.steps = array("q")  # episode steps after each option
+        self.returns = array("d")  # episode return after each option
         self.poses: list[FloatArray] = []
 
-    def add(self, state: int, option: int, ctx: OptionContext, reward: float) -> None:
-        self.numbers += (
-            state,
-            option,
-            ctx.winner,
-            ctx.steps,
-            reward,
-            ctx.terminated,
-            ctx.truncated,
-        )
+    def add(self, option: int, ctx: OptionContext) -> None:
+        self.options.append(option)
+        self.ends.append(ctx.winner)
+        self.steps.append(ctx.episode_steps)
+        self.returns.append(ctx.episode_return)
         self.poses.append(ctx.world.pose)
 
-    def transitions(self) -> OptionTransitions:
-        if not self.poses:
+    def transitions(self, *, terminated: bool, truncated: bool) -> OptionTransitions:
+        n = len(self.options)
+        if n == 0:
             return OptionTransitions.empty()
-        # integers below 2**53 and booleans are exact in float64: one conversion for all columns
-        table = np.array(self.numbers, dtype=np.float64).reshape(-1, self.WIDTH)
-        state, option, next_state, steps = table[:, :4].T.astype(np.int64, order="C")
+        ends = np.array(self.ends, dtype=np.int64)
+        starts = np.empty(n, dtype=np.int64)
+        starts[0] = self.first_state
+        starts[1:] = ends[:-1]
+        last = np.zeros(n, dtype=bool)
+        last[-1] = True
         return OptionTransitions(
-            state=state,
-            option=option,
-            next_state=next_state,
-            steps=steps,
-            reward=table[:, 4].copy(),
-            pose=np.concatenate(self.poses).astype(np.float64, copy=False).reshape(-1, 3),
-            terminated=table[:, 5] != 0.0,
-            truncated=table[:, 6] != 0.0,
+            state=starts,
+            option=np.array(self.options, dtype=np.int64),
+            next_state=ends,
+            steps=np.diff(np.array(self.steps, dtype=np.int64), prepend=0),
+            reward=np.diff(np.array(self.returns, dtype=np.float64), prepend=0.0),
+            pose=np.concatenate(self.poses).astype(np.float64, copy=False).reshape(n, 3),
+            terminated=last & terminated,
+            truncated=last & truncated,
         )
 
 
@@ -209,7 +214,7 @@ def run_episode(
     starts: list[list[float]] | None = [] if record else None
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
-    buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
+    buffer = _TransitionBuffer(ctx.winner) if learn and agent.causal_map is not None else None
     rules = agent.initiation
     for rule in rules:
         rule.reset()
@@ -221,13 +226,12 @@ def run_episode(
             starts.append(world.pose.tolist())
             chosen.append(options[action].name)
         ctx.begin_option()
-        return_before = ctx.episode_return
         options[action].execute(ctx)
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
         decisions += 1
         if buffer is not None:
-            buffer.add(ctx.start_winner, action, ctx, ctx.episode_return - return_before)
+            buffer.add(action, ctx)
         if winners is not None:
             winners.append(ctx.winner)
         if rules:
@@ -240,7 +244,9 @@ def run_episode(
             break
         action = learner.step(ctx.reward, ctx.steps, state) if learn else learner.greedy(state)
     if buffer is not None and agent.causal_map is not None:
-        agent.causal_map.record(buffer.transitions())
+        agent.causal_map.record(
+            buffer.transitions(terminated=ctx.terminated, truncated=ctx.truncated)
+        )
     return EpisodeRecord(
         episode=episode,
         ret=float(ctx.episode_return),

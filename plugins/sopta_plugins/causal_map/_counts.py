@@ -87,20 +87,34 @@ class TransitionCounts(CausalMap):
         goal = np.asarray(transitions.terminated, dtype=bool)
         cut = np.asarray(transitions.truncated, dtype=bool) & ~goal
         done = ~goal & ~cut
-        np.add.at(self.goal_count, (s[goal], o[goal]), 1)
-        np.add.at(self.goal_steps, (s[goal], o[goal]), k[goal])
-        np.add.at(self.goal_reward, (s[goal], o[goal]), r[goal])
-        np.add.at(self.cut, (s[cut], o[cut]), 1)
-        index = (s[done], o[done], s2[done])
-        np.add.at(self.count, index, 1)
-        np.add.at(self.steps, index, k[done])
-        np.add.at(self.reward, index, r[done])
-        np.add.at(self.position, index, pose[done, :2])
+        # sums by flat index with bincount: one pass each, no per-row Python (np.add.at is
+        # several times slower, and this runs once per episode with up to 2000 rows)
+        pair = s * self.n_options + o
+        self._add(self.goal_count, pair[goal])
+        self._add(self.goal_steps, pair[goal], k[goal])
+        self._add(self.goal_reward, pair[goal], r[goal])
+        self._add(self.cut, pair[cut])
+        triple = pair[done] * self.n_states + s2[done]
+        self._add(self.count, triple)
+        self._add(self.steps, triple, k[done])
+        self._add(self.reward, triple, r[done])
         x, y, theta = pose[done, 0], pose[done, 1], pose[done, 2]
-        values = np.stack(
-            [np.ones_like(x), x, y, x * x, y * y, np.cos(theta), np.sin(theta)], axis=1
-        )
-        np.add.at(self.moments, s2[done], values)
+        self._add(self.position[..., 0], triple, x)
+        self._add(self.position[..., 1], triple, y)
+        reached = s2[done]
+        for column, values in enumerate((None, x, y, x * x, y * y, np.cos(theta), np.sin(theta))):
+            self._add(self.moments[:, column], reached, values)
+
+    @staticmethod
+    def _add(table: np.ndarray, index: np.ndarray, weights: np.ndarray | None = None) -> None:
+        """``table.flat[index] += weights`` (or += 1 per index), repeated indices summed."""
+        if len(index) == 0:
+            return
+        sums = np.bincount(index, weights=weights, minlength=table.size)
+        if table.flags.c_contiguous:
+            table.reshape(-1)[:] += sums.astype(table.dtype, copy=False)
+        else:  # a strided view (one column of the moments or positions)
+            table[...] += sums.astype(table.dtype, copy=False).reshape(table.shape)
 
     # -- queries -----------------------------------------------------------------------------
     @property
