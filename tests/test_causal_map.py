@@ -156,3 +156,43 @@ def test_the_agent_records_every_option_it_executes_in_the_real_world() -> None:
     # greedy episodes are evaluation, not experience: they are not recorded
     sopta.run_episode(agent, rng, learn=False)
     assert agent.causal_map.executions == sum(r.decisions for r in records)
+
+
+def test_the_batch_of_an_episode_is_its_executions_row_by_row() -> None:
+    """The loop records four running numbers and the pose per decision and derives the rest:
+    each row's start is the last row's end, its steps and reward are its own, and only the
+    episode's last execution can end at the goal or at the cap (primitive and options)."""
+    from sopta._config.models import load_experiment
+    from sopta._experiment.assembly import build_agent, learn_features, seeds_for
+
+    paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+    experiment = load_experiment(paper, ["agent.explorer.steps=3000", "agent.world.max_steps=300"])
+    for condition in ("primitive", "options"):
+        config = experiment.conditions[condition]
+        features, _ = learn_features(config, experiment.registry, experiment.config_dir, 1)
+        agent = build_agent(
+            config,
+            experiment.registry,
+            features,
+            config_dir=experiment.config_dir,
+            seeds=seeds_for(0, 0),
+        )
+        batches: list[sopta.OptionTransitions] = []
+        agent.causal_map.record = batches.append  # type: ignore[union-attr, method-assign]
+        rng = np.random.default_rng(4)
+        for episode in range(3):
+            record = sopta.run_episode(agent, rng, episode=episode, record=True)
+            batch = batches[-1]
+            assert record.winners is not None and record.trajectory is not None
+            assert batch.state.tolist() == record.winners[:-1]
+            assert batch.next_state.tolist() == record.winners[1:]
+            names = [o.name for o in agent.options]
+            assert batch.option.tolist() == [names.index(n) for n in record.option_names or []]
+            assert int(batch.steps.sum()) == record.steps and batch.steps.min() >= 1
+            assert batch.reward.sum() == pytest.approx(record.ret)
+            assert np.array_equal(batch.pose[-1], record.trajectory[-1])
+            ends = np.cumsum(batch.steps)  # where each execution ended on the trajectory
+            assert np.array_equal(batch.pose, np.array(record.trajectory)[ends])
+            assert batch.terminated.tolist() == [False] * (len(batch) - 1) + [record.reached_goal]
+            assert batch.truncated[:-1].sum() == 0
+            assert bool(batch.truncated[-1]) == (not record.reached_goal)
