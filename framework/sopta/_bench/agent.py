@@ -66,7 +66,7 @@ def run_agent_benchmark(quick: bool) -> list[BenchRecord]:
     records = [ratio_record("world.step alone (random actions)", world_rate, "steps/s")]
     # the primitive condition once more without recording the causal map (agent.causal_map:
     # null): what the recording costs a loop that decides on every step
-    variants = {
+    variants: dict[str, dict[str, Any]] = {
         "primitive": {"actions": {"type": "primitive"}},
         "primitive without causal map": {"actions": {"type": "primitive"}, "causal_map": None},
         "options": {"actions": {"type": "options"}},

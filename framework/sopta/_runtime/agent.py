@@ -177,7 +177,7 @@ class _TransitionBuffer:
             state=starts,
             option=np.array(self.options, dtype=np.int64),
             next_state=ends,
-            steps=np.diff(np.array(self.steps, dtype=np.int64), prepend=0),
+            steps=np.diff(np.array(self.steps, dtype=np.int64), prepend=0).astype(np.int64),
             reward=np.diff(np.array(self.returns, dtype=np.float64), prepend=0.0),
             pose=np.concatenate(self.poses).astype(np.float64, copy=False).reshape(n, 3),
             terminated=last & terminated,
