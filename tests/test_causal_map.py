@@ -158,6 +158,7 @@ def test_the_agent_records_every_option_it_executes_in_the_real_world() -> None:
     assert agent.causal_map.executions == sum(r.decisions for r in records)
 
 
+@pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
 def test_the_batch_of_an_episode_is_its_executions_row_by_row() -> None:
     """The loop records four running numbers and the pose per decision and derives the rest:
     each row's start is the last row's end, its steps and reward are its own, and only the
