@@ -182,7 +182,7 @@ def test_options_env_spaces_rewards_and_durations(options_env: OptionsEnv) -> No
     env = options_env
     assert env.action_space == gymnasium.spaces.Discrete(4)
     assert env.observation_space == gymnasium.spaces.Discrete(40)  # the GNG's max_nodes
-    assert env.option_names[0] == "tf-ahead-then-hillclimb"
+    assert env.option_names[0].startswith("tf-ahead-then-")  # TF, then sopta.yaml's climber
     obs, info = env.reset(seed=3)
     assert env.observation_space.contains(obs) and info["action_mask"].all()
     assert obs == env.agent.features.winner(env.agent.world.observe())

@@ -8,6 +8,7 @@ components come assembled from a config (``sopta._experiment.assembly``) or by h
 from __future__ import annotations
 
 import time
+from array import array
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
@@ -25,11 +26,10 @@ from .interfaces import (
 )
 from .options import (
     ControlLawOption,
+    InitiationRule,
     LearnedControlLaw,
     Option,
     OptionContext,
-    RepeatLimit,
-    SelfLoopBlocker,
 )
 from .places import PlaceModel, ViewEpisode
 
@@ -59,9 +59,10 @@ class Agent:
     n_features: int | None = None
     #: records every option executed while learning (None: nothing is recorded)
     causal_map: CausalMap | None = None
-    #: initiation sets learned within the episode (SelfLoopBlocker, RepeatLimit, ...); the
-    #: options offered in a state are those every rule offers
-    initiation: tuple[SelfLoopBlocker | RepeatLimit, ...] = ()
+    #: initiation sets learned within the episode (``sopta.InitiationRule``: SelfLoopBlocker,
+    #: RepeatLimit, or a rule of one's own); the options offered in a state are those every
+    #: rule offers
+    initiation: tuple[InitiationRule, ...] = ()
     #: the topological level: the learner's state is its place instead of the raw winner
     #: (None: the winner, the paper's state)
     places: PlaceModel | None = None
@@ -84,7 +85,8 @@ class Agent:
         the winner), the activations unless the learner says ``needs_features = False``, and
         the options available there."""
         here = ctx.winner if here is None else here
-        available = self.offered(here)
+        # no rules, no mask: the primitive condition decides every step, so skip the call
+        available = self.offered(here) if self.initiation else None
         if not getattr(self.learner, "needs_features", True):
             return State(here, _EMPTY, available)
         activations = self.features.activations(ctx.observation)
@@ -149,46 +151,54 @@ class EpisodeRecord:
 
 
 class _TransitionBuffer:
-    """One episode's option executions, handed to the causal map in one batch at its end
-    (a list append per decision keeps the primitive condition's per-step cost low)."""
+    """One episode's option executions, handed to the causal map in one batch at its end.
 
-    __slots__ = ("rows",)
+    The primitive condition decides on every step, so what a decision costs here is paid on
+    every step. A decision therefore records only what cannot be derived afterwards: the
+    option, the state it ended in, the episode's step count and return so far (typed arrays,
+    no Python objects to convert later) and the pose array ``World.pose`` returns. The rest
+    follows from the loop: an option starts where the last one ended (the first where the
+    episode began), its steps and reward are the differences of the running totals (the same
+    float subtraction as ``return_now - return_before``), and only the episode's last option
+    can end at the goal or at the step cap.
+    """
 
-    def __init__(self) -> None:
-        self.rows: list[tuple[int, int, int, int, float, float, float, float, bool, bool]] = []
+    __slots__ = ("ends", "first_state", "options", "poses", "returns", "steps")
 
-    def add(
-        self, state: int, option: int, next_state: int, ctx: OptionContext, reward: float
-    ) -> None:
-        x, y, theta = ctx.world.pose.tolist()
-        self.rows.append(
-            (
-                state,
-                option,
-                next_state,
-                ctx.steps,
-                reward,
-                x,
-                y,
-                theta,
-                ctx.terminated,
-                ctx.truncated,
-            )
-        )
+    def __init__(self, first_state: int) -> None:
+        self.first_state = first_state
+        self.options = array("q")
+        self.ends = array("q")
+        self.steps = array("q")  # episode steps after each option
+        self.returns = array("d")  # episode return after each option
+        self.poses: list[FloatArray] = []
 
-    def transitions(self) -> OptionTransitions:
-        if not self.rows:
+    def add(self, option: int, next_state: int, ctx: OptionContext) -> None:
+        self.options.append(option)
+        self.ends.append(next_state)
+        self.steps.append(ctx.episode_steps)
+        self.returns.append(ctx.episode_return)
+        self.poses.append(ctx.world.pose)
+
+    def transitions(self, *, terminated: bool, truncated: bool) -> OptionTransitions:
+        n = len(self.options)
+        if n == 0:
             return OptionTransitions.empty()
-        columns = list(zip(*self.rows, strict=True))
+        ends = np.array(self.ends, dtype=np.int64)
+        starts = np.empty(n, dtype=np.int64)
+        starts[0] = self.first_state
+        starts[1:] = ends[:-1]
+        last = np.zeros(n, dtype=bool)
+        last[-1] = True
         return OptionTransitions(
-            state=np.array(columns[0], dtype=np.int64),
-            option=np.array(columns[1], dtype=np.int64),
-            next_state=np.array(columns[2], dtype=np.int64),
-            steps=np.array(columns[3], dtype=np.int64),
-            reward=np.array(columns[4], dtype=np.float64),
-            pose=np.stack([np.array(columns[i], dtype=np.float64) for i in (5, 6, 7)], axis=1),
-            terminated=np.array(columns[8], dtype=bool),
-            truncated=np.array(columns[9], dtype=bool),
+            state=starts,
+            option=np.array(self.options, dtype=np.int64),
+            next_state=ends,
+            steps=np.diff(np.array(self.steps, dtype=np.int64), prepend=0).astype(np.int64),
+            reward=np.diff(np.array(self.returns, dtype=np.float64), prepend=0.0),
+            pose=np.concatenate(self.poses).astype(np.float64, copy=False).reshape(n, 3),
+            terminated=last & terminated,
+            truncated=last & truncated,
         )
 
 
@@ -229,11 +239,12 @@ def run_episode(
     durations: list[int] | None = [] if views else None
     # a place model is scored on the sensations too (the paper's state needs none)
     sensed = [ctx.observation.copy()] if views and agent.places is not None else None
-    buffer = _TransitionBuffer() if learn and agent.causal_map is not None else None
-    for rule in agent.initiation:
-        rule.reset()
     places = agent.places
     here = agent.locate(ctx)
+    buffer = _TransitionBuffer(here) if learn and agent.causal_map is not None else None
+    rules = agent.initiation
+    for rule in rules:
+        rule.reset()
     state = agent.state(ctx, here)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
     decisions = 0
@@ -242,7 +253,6 @@ def run_episode(
             starts.append(world.pose.tolist())
             chosen.append(options[action].name)
         ctx.begin_option()
-        return_before = ctx.episode_return
         options[action].execute(ctx)
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
@@ -250,7 +260,7 @@ def run_episode(
         # the winner unless a place model says where the robot is (no call per step then)
         before, here = here, ctx.winner if places is None else agent.locate(ctx, action)
         if buffer is not None:
-            buffer.add(before, action, here, ctx, ctx.episode_return - return_before)
+            buffer.add(action, here, ctx)
         if winners is not None:
             winners.append(ctx.winner)
         if seen is not None and taken is not None and durations is not None:
@@ -259,8 +269,9 @@ def run_episode(
             durations.append(ctx.steps)
             if sensed is not None:
                 sensed.append(ctx.observation.copy())
-        for rule in agent.initiation:
-            rule.update(before, action, here)
+        if rules:
+            for rule in rules:
+                rule.update(before, action, here)
         state = agent.state(ctx, here)
         if ctx.done:
             if learn:
@@ -268,7 +279,9 @@ def run_episode(
             break
         action = learner.step(ctx.reward, ctx.steps, state) if learn else learner.greedy(state)
     if buffer is not None and agent.causal_map is not None:
-        agent.causal_map.record(buffer.transitions())
+        agent.causal_map.record(
+            buffer.transitions(terminated=ctx.terminated, truncated=ctx.truncated)
+        )
     return EpisodeRecord(
         episode=episode,
         ret=float(ctx.episode_return),
