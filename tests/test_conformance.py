@@ -3,7 +3,6 @@ plugins are checked exactly as a third party's would be), and so do the kit's ow
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -11,28 +10,25 @@ import pytest
 
 import sopta
 from sopta.testing import (
+    Check,
     FakeControlLaw,
     FakeExplorer,
     FakeFeatureLearner,
     FakeLearner,
     FakeRunner,
     FakeWorld,
+    Suite,
     check_control_law,
     check_explorer,
     check_feature_learner,
     check_learner,
     check_runner,
     check_world,
+    conformance_checks,
+    parametrize_with_checks,
 )
 
-CHECKS: dict[str, Callable[..., list[Any]]] = {
-    "world": check_world,
-    "explorer": check_explorer,
-    "feature_learner": check_feature_learner,
-    "control_law": check_control_law,
-    "learner": check_learner,
-    "runner": check_runner,
-}
+KINDS = ("world", "explorer", "feature_learner", "control_law", "learner", "runner", "causal_map")
 
 #: small configs that keep a check quick, or that a contract needs (sklearn's
 #: PER_ESTIMATOR_CHECK_PARAMS): the SOM initialises from its first init_samples samples
@@ -46,36 +42,40 @@ CHECK_CONFIGS: dict[tuple[str, str], dict[str, Any]] = {
 #: known failures {(kind, name): {check: reason}}; empty: every built-in conforms
 EXPECTED_FAILURES: dict[tuple[str, str], dict[str, str]] = {}
 
-#: components checked in tests of their own (a Ray cluster takes tens of seconds to start)
+#: components checked in a test of their own (a Ray cluster takes tens of seconds to start)
 SLOW = {("runner", "ray")}
 
 
-def registered() -> list[Any]:
-    cases = []
+def registered() -> list[Suite]:
+    """The kit's checks of every registered component but the slow ones, one suite each."""
     registry = sopta.get_registry()
-    for kind in CHECKS:
-        for name in registry.components(kind):
-            marks = [pytest.mark.slow] if (kind, name) in SLOW else []
-            cases.append(pytest.param(kind, name, id=f"{kind}-{name}", marks=marks))
-    return cases
+    return [
+        conformance_checks(
+            kind,
+            name,
+            CHECK_CONFIGS.get((kind, name)),
+            expected_failures=EXPECTED_FAILURES.get((kind, name)),
+        )
+        for kind in KINDS
+        for name in registry.components(kind)
+        if (kind, name) not in SLOW
+    ]
 
 
-@pytest.mark.parametrize(("kind", "name"), registered())
-def test_every_registered_component_conforms(kind: str, name: str) -> None:
-    if kind == "runner" and name == "ray":
-        pytest.importorskip("ray")
-    results = CHECKS[kind](
-        name,
-        CHECK_CONFIGS.get((kind, name)),
-        expected_failures=EXPECTED_FAILURES.get((kind, name)),
-    )
-    assert {r.status for r in results} <= {"passed", "skipped", "xfail"}
-    assert sum(r.status == "passed" for r in results) >= len(results) // 2
+@parametrize_with_checks(registered())
+def test_every_registered_component_conforms(check: Check) -> None:
+    check()
+
+
+@pytest.mark.slow
+def test_the_ray_runner_conforms() -> None:
+    pytest.importorskip("ray")
+    check_runner("ray")
 
 
 def test_every_built_in_kind_has_a_component_under_the_kit() -> None:
     registry = sopta.get_registry()
-    assert all(registry.components(kind) for kind in CHECKS), "a kind without any plugin"
+    assert all(registry.components(kind) for kind in KINDS), "a kind without any plugin"
 
 
 def test_the_fakes_conform() -> None:

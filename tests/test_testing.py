@@ -4,6 +4,7 @@ kit's options (expected failures, returned results, specs and configs) work."""
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar
@@ -444,3 +445,150 @@ def test_a_registered_name_is_looked_up_in_the_registry() -> None:
     assert results[0].component == "sarsa_lambda"
     with pytest.raises(sopta.PluginError, match="unknown learner type 'nope'"):
         check_learner("nope")
+
+
+# -- the kit inside pytest ------------------------------------------------------------------
+#: pytest in a subprocess, without this project's addopts (its -m 'not slow')
+PYTEST = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts="]
+PYTEST_FILE = """
+import numpy as np
+from sopta.testing import FakeWorld, conformance_checks, parametrize_with_checks
+
+
+class AcceptsAnyAction(FakeWorld):
+    def _moved(self, action):
+        return super()._moved(action % 4)
+
+
+class CoverageAboveOne(FakeWorld):
+    def coverage(self, positions):
+        return 2.0
+
+
+class Crashes(FakeWorld):
+    def coverage(self, positions):
+        raise KeyError("boom")
+
+
+def broken(ctx):
+    return type("Broken", (AcceptsAnyAction, CoverageAboveOne), {})(length=6)
+
+
+def known_bug(ctx):
+    return CoverageAboveOne(length=6)
+
+
+def fixed_bug(ctx):
+    return FakeWorld(length=6)
+
+
+def crashes(ctx):
+    return Crashes(length=6)
+
+
+@parametrize_with_checks(
+    [
+        conformance_checks("world", broken, steps=50),
+        conformance_checks(
+            "world", known_bug, expected_failures={"check_world_coverage": "a known bug"}
+        ),
+        conformance_checks(
+            "world", fixed_bug, expected_failures={"check_world_coverage": "fixed since"}
+        ),
+        conformance_checks("world", crashes),
+    ]
+)
+def test_conforms(check):
+    check()
+"""
+
+
+def _pytest_outcomes(tmp_path: Path) -> tuple[dict[str, tuple[str, str, str]], str]:
+    """Run PYTEST_FILE under pytest; each test's (outcome, message, report) by test id."""
+    import subprocess
+    import xml.etree.ElementTree as ET
+
+    (tmp_path / "test_plugin_kit.py").write_text(PYTEST_FILE, encoding="utf-8")
+    report = tmp_path / "report.xml"
+    result = subprocess.run(
+        [*PYTEST, f"--junitxml={report}", "test_plugin_kit.py"],
+        cwd=tmp_path,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    outcomes: dict[str, tuple[str, str, str]] = {}
+    for case in ET.parse(report).getroot().iter("testcase"):
+        test_id = case.attrib["name"].removeprefix("test_conforms[").removesuffix("]")
+        children = [c for c in case if c.tag in ("failure", "error", "skipped")]
+        if not children:
+            outcomes[test_id] = ("passed", "", "")
+        else:
+            child = children[0]
+            outcomes[test_id] = (child.tag, child.attrib.get("message", ""), child.text or "")
+    return outcomes, result.stdout
+
+
+def test_parametrize_with_checks_gives_one_test_per_check_each_with_its_own_message(
+    tmp_path: Path,
+) -> None:
+    outcomes, stdout = _pytest_outcomes(tmp_path)
+    broken = {k.removeprefix("broken-"): v for k, v in outcomes.items() if k.startswith("broken-")}
+    assert len(broken) == 11, stdout  # every check of sopta.World, one test each
+    failed_checks = {check for check, (outcome, _, _) in broken.items() if outcome == "failure"}
+    assert failed_checks == {"check_world_refuses_bad_actions", "check_world_coverage"}, stdout
+    actions = broken["check_world_refuses_bad_actions"][1]
+    assert "broken breaks 1 contract(s) of sopta.World" in actions
+    assert "- check_world_refuses_bad_actions: " in actions
+    assert "check_world_coverage" not in actions  # its own message only
+    assert "- check_world_coverage: " in broken["check_world_coverage"][1]
+    assert broken["check_world_render"][0] == "skipped"  # does not apply without render=True
+    assert broken["check_world_attributes"][0] == "passed"
+
+
+def test_parametrize_with_checks_marks_known_failures_strict_xfail(tmp_path: Path) -> None:
+    outcomes, stdout = _pytest_outcomes(tmp_path)
+    assert outcomes["known_bug-check_world_coverage"][0] == "skipped", stdout  # junit's xfail
+    assert "a known bug" in outcomes["known_bug-check_world_coverage"][1]
+    outcome, message, _ = outcomes["fixed_bug-check_world_coverage"]
+    assert outcome == "failure" and "XPASS(strict)" in message and "fixed since" in message
+    # a crash fails its test with the component's own traceback
+    outcome, _, report = outcomes["crashes-check_world_coverage"]
+    assert outcome == "failure" and 'raise KeyError("boom")' in report, report
+    assert outcomes["crashes-check_world_attributes"][0] == "passed"
+
+
+def test_the_kit_works_without_pytest_but_the_decorator_says_it_needs_it() -> None:
+    import subprocess
+
+    code = (
+        "import sys; sys.modules['pytest'] = None\n"
+        "from sopta.testing import FakeWorld, check_world, conformance_checks,"
+        " parametrize_with_checks\n"
+        "import sopta\n"
+        "check_world(lambda ctx: FakeWorld(length=6))\n"
+        "suite = conformance_checks('world', lambda ctx: FakeWorld(length=6))\n"
+        "assert {r.status for r in suite.run()} == {'passed', 'skipped'}\n"
+        "try:\n"
+        "    parametrize_with_checks([suite])\n"
+        "except sopta.SoptaError as exc:\n"
+        "    print(exc)\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert "parametrize_with_checks needs pytest" in result.stdout
+
+
+def test_conformance_checks_refuse_an_unknown_kind_and_unknown_expected_failures() -> None:
+    from sopta.testing import conformance_checks, parametrize_with_checks
+
+    with pytest.raises(ValueError, match="unknown kind 'worlds'"):
+        conformance_checks("worlds", lambda ctx: FakeWorld(length=6))
+    with pytest.raises(ValueError, match="names no check"):
+        conformance_checks("world", lambda ctx: FakeWorld(), expected_failures={"check_x": "?"})
+    with pytest.raises(TypeError, match="conformance_checks"):
+        parametrize_with_checks([check_world])  # type: ignore[list-item]
+    with pytest.raises(ValueError, match="no checks"):
+        parametrize_with_checks([])

@@ -18,6 +18,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
+#: pytest in a subprocess, without this project's addopts (its -m 'not slow')
+PYTEST = [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "-o", "addopts="]
 DOC = ROOT / "docs" / "plugins.md"
 DIST = "sopta-gridroom"
 COMPONENTS = {
@@ -124,6 +126,30 @@ def test_every_component_passes_the_conformance_kit(installed_plugin: Path) -> N
     _, snippets = doc_blocks()
     result = _python(snippets[0])
     assert result.returncode == 0, result.stderr
+
+
+def test_the_guides_pytest_file_gives_one_passing_test_per_check(installed_plugin: Path) -> None:
+    test_file = installed_plugin / "tests" / "test_conformance.py"
+    result = subprocess.run(
+        [*PYTEST, "-rs", str(test_file)],
+        capture_output=True,
+        text=True,
+        env=_env(),
+        cwd=installed_plugin,
+        check=False,
+    )
+    assert result.returncode == 0, result.stdout + result.stderr
+    counts = dict(
+        (word, int(n)) for n, word in re.findall(r"(\d+) (passed|skipped|failed)", result.stdout)
+    )
+    # one test per check of the seven interfaces; only the world's render check is skipped
+    # (it applies with render=True), the rest pass
+    from sopta.testing import conformance_checks
+
+    kinds = ("world", "explorer", "feature_learner", "control_law", "learner", "runner")
+    checks = sum(len(conformance_checks(k, print).checks) for k in (*kinds, "causal_map"))
+    assert counts == {"passed": checks - 1, "skipped": 1}, result.stdout
+    assert "grid_room-check_world_render: render=False" in result.stdout
 
 
 def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:

@@ -27,6 +27,18 @@ once it passes). In a plugin's tests::
     def test_my_feature_learner_conforms():
         [spec] = sopta_feature_learners()
         check_feature_learner(spec, {"units": 8})
+
+**Inside pytest**, as scikit-learn's ``parametrize_with_checks``: one decorator gives one test
+per check and component (id ``component-check_name``), each failing with its own message, a
+known failure a strict xfail::
+
+    from sopta.testing import conformance_checks, parametrize_with_checks
+
+    @parametrize_with_checks([conformance_checks("feature_learner", spec, {"units": 8})])
+    def test_conforms(check):
+        check()
+
+pytest is imported only by the decorator: the rest of the kit works without it.
 """
 
 from __future__ import annotations
@@ -37,13 +49,7 @@ from typing import Any, Literal
 import numpy as np
 
 from ._config.records import ComponentConfig
-from ._kit.checks._core import (
-    CheckResult,
-    ConformanceError,
-    ContractWarning,
-    maker_for,
-    run_checks,
-)
+from ._kit.checks._core import CheckResult, ConformanceError, ContractWarning, maker_for
 from ._kit.checks.causal_map import causal_map_checks
 from ._kit.checks.control_law import control_law_checks
 from ._kit.checks.explorer import explorer_checks
@@ -51,6 +57,7 @@ from ._kit.checks.feature_learner import default_samples, feature_learner_checks
 from ._kit.checks.learner import learner_checks
 from ._kit.checks.recording import RecordingFeatureLearner
 from ._kit.checks.runner import runner_checks
+from ._kit.checks.suite import Check, Suite, parametrize_with_checks
 from ._kit.fakes import (
     CorridorSensor,
     FakeControlLaw,
@@ -63,6 +70,7 @@ from ._kit.fakes import (
 from ._runtime.interfaces import FeatureLearner, FloatArray, World
 
 __all__ = [
+    "Check",
     "CheckResult",
     "ConformanceError",
     "ContractWarning",
@@ -74,6 +82,7 @@ __all__ = [
     "FakeRunner",
     "FakeWorld",
     "RecordingFeatureLearner",
+    "Suite",
     "check_causal_map",
     "check_control_law",
     "check_explorer",
@@ -81,10 +90,13 @@ __all__ = [
     "check_learner",
     "check_runner",
     "check_world",
+    "conformance_checks",
     "corridor_with_features",
+    "parametrize_with_checks",
 ]
 
 Config = ComponentConfig | Mapping[str, Any] | None
+Failures = Mapping[str, str] | None
 OnFail = Literal["raise", "return"]
 
 
@@ -112,17 +124,32 @@ def check_world(
     ``place`` / ``sample_free_pose``, ``coverage`` in [0, 1], bad actions raise SoptaError, and
     ``render`` writes a PNG (with ``render=True``). ``deterministic=False`` skips the checks
     that compare two runs (a world with sensor noise drawn from its own generator)."""
-    make, name, _ = maker_for("world", world, config)
-    checks = _world_checks(make, seed, steps, deterministic, render)
-    return run_checks(name, "World", checks, expected_failures=expected_failures, on_fail=on_fail)
+    return _world_suite(
+        world,
+        config,
+        expected_failures,
+        seed=seed,
+        steps=steps,
+        deterministic=deterministic,
+        render=render,
+    ).run(on_fail)
 
 
-def _world_checks(
-    make: Any, seed: int, steps: int, deterministic: bool, render: bool
-) -> list[tuple[str, Callable[[], None]]]:
+def _world_suite(
+    world: Any,
+    config: Config,
+    expected_failures: Failures,
+    *,
+    seed: int = 0,
+    steps: int = 200,
+    deterministic: bool = True,
+    render: bool = False,
+) -> Suite:
     from ._kit.checks.world import world_checks
 
-    return world_checks(make, seed=seed, steps=steps, deterministic=deterministic, render=render)
+    make, name, _ = maker_for("world", world, config)
+    checks = world_checks(make, seed=seed, steps=steps, deterministic=deterministic, render=render)
+    return Suite(name, "World", tuple(checks), dict(expected_failures or {}))
 
 
 def check_feature_learner(
@@ -141,12 +168,24 @@ def check_feature_learner(
     nothing, bad input raises SoptaError, batch boundaries change nothing, seeded, save/load
     exact and continuing equals never stopping, foreign/corrupted/missing files refused, and
     (for a ComponentSpec) ``load=`` present."""
+    return _feature_learner_suite(
+        learner, config, expected_failures, samples=samples, dim=dim, seed=seed
+    ).run(on_fail)
+
+
+def _feature_learner_suite(
+    learner: Any,
+    config: Config,
+    expected_failures: Failures,
+    *,
+    samples: FloatArray | None = None,
+    dim: int = 8,
+    seed: int = 0,
+) -> Suite:
     make, name, spec = maker_for("feature_learner", learner, config)
     data = default_samples(dim, 400, seed) if samples is None else np.asarray(samples, float)
     checks = feature_learner_checks(make, spec, samples=data, seed=seed)
-    return run_checks(
-        name, "FeatureLearner", checks, expected_failures=expected_failures, on_fail=on_fail
-    )
+    return Suite(name, "FeatureLearner", tuple(checks), dict(expected_failures or {}))
 
 
 def check_learner(
@@ -166,6 +205,29 @@ def check_learner(
     the learner says ``needs_features = False``): decisions in range, seeded, ``greedy``
     changes nothing, save/load continues exactly, foreign/corrupted/missing files refused, and
     misuse (step before begin_episode, duration 0, a state it cannot hold) raises SoptaError."""
+    return _learner_suite(
+        learner,
+        config,
+        expected_failures,
+        n_states=n_states,
+        n_actions=n_actions,
+        n_features=n_features,
+        seed=seed,
+        episodes=episodes,
+    ).run(on_fail)
+
+
+def _learner_suite(
+    learner: Any,
+    config: Config,
+    expected_failures: Failures,
+    *,
+    n_states: int = 6,
+    n_actions: int = 3,
+    n_features: int = 6,
+    seed: int = 0,
+    episodes: int = 12,
+) -> Suite:
     make, name, _ = maker_for("learner", learner, config)
     checks = learner_checks(
         make,
@@ -175,7 +237,7 @@ def check_learner(
         seed=seed,
         episodes=episodes,
     )
-    return run_checks(name, "Learner", checks, expected_failures=expected_failures, on_fail=on_fail)
+    return Suite(name, "Learner", tuple(checks), dict(expected_failures or {}))
 
 
 def check_control_law(
@@ -193,13 +255,25 @@ def check_control_law(
     terminates on its own within ``max_steps``, and drives the same path twice. ``world(cap)``
     gives a world whose episodes are cut after ``cap`` steps and a trained feature learner
     (default :func:`corridor_with_features`)."""
+    return _control_law_suite(
+        law, config, expected_failures, world=world, seed=seed, max_steps=max_steps
+    ).run(on_fail)
+
+
+def _control_law_suite(
+    law: Any,
+    config: Config,
+    expected_failures: Failures,
+    *,
+    world: Callable[[int], tuple[World, FeatureLearner]] | None = None,
+    seed: int = 0,
+    max_steps: int = 1000,
+) -> Suite:
     make, name, _ = maker_for("control_law", law, config)
     checks = control_law_checks(
         make, world or corridor_with_features, seed=seed, max_steps=max_steps
     )
-    return run_checks(
-        name, "ControlLaw", checks, expected_failures=expected_failures, on_fail=on_fail
-    )
+    return Suite(name, "ControlLaw", tuple(checks), dict(expected_failures or {}))
 
 
 def check_explorer(
@@ -213,11 +287,20 @@ def check_explorer(
 ) -> list[CheckResult]:
     """Check a :class:`sopta.Explorer` in ``world()`` (default: a 30-cell FakeWorld): a sane
     ExplorationReport, every sensation goes to the feature learner, and seeded."""
+    return _explorer_suite(explorer, config, expected_failures, world=world, seed=seed).run(on_fail)
+
+
+def _explorer_suite(
+    explorer: Any,
+    config: Config,
+    expected_failures: Failures,
+    *,
+    world: Callable[[], World] | None = None,
+    seed: int = 0,
+) -> Suite:
     make, name, _ = maker_for("explorer", explorer, config)
     checks = explorer_checks(make, world or (lambda: FakeWorld(length=30)), seed=seed)
-    return run_checks(
-        name, "Explorer", checks, expected_failures=expected_failures, on_fail=on_fail
-    )
+    return Suite(name, "Explorer", tuple(checks), dict(expected_failures or {}))
 
 
 def check_runner(
@@ -233,9 +316,15 @@ def check_runner(
     calling process, results equal to calling the jobs here, no items is fine, the first
     failing job raises a SoptaError naming the job with its traceback, the runner maps again
     after a failure, and ``close()`` twice is fine. One runner serves every check."""
+    return _runner_suite(runner, config, expected_failures, seed=seed, items=items).run(on_fail)
+
+
+def _runner_suite(
+    runner: Any, config: Config, expected_failures: Failures, *, seed: int = 0, items: int = 8
+) -> Suite:
     make, name, _ = maker_for("runner", runner, config)
-    checks = runner_checks(make, seed=seed, items=items)
-    return run_checks(name, "Runner", checks, expected_failures=expected_failures, on_fail=on_fail)
+    checks, close = runner_checks(make, seed=seed, items=items)
+    return Suite(name, "Runner", tuple(checks), dict(expected_failures or {}), cleanup=close)
 
 
 def check_causal_map(
@@ -253,8 +342,50 @@ def check_causal_map(
     (goals and cut executions are not transitions; outcomes most frequent first), batch
     boundaries change nothing, save/load answers every query alike, foreign/corrupted/missing
     files refused, and states or options out of range raise SoptaError."""
+    return _causal_map_suite(
+        causal_map, config, expected_failures, n_states=n_states, n_options=n_options, seed=seed
+    ).run(on_fail)
+
+
+def _causal_map_suite(
+    causal_map: Any,
+    config: Config,
+    expected_failures: Failures,
+    *,
+    n_states: int = 7,
+    n_options: int = 4,
+    seed: int = 0,
+) -> Suite:
     make, name, _ = maker_for("causal_map", causal_map, config)
     checks = causal_map_checks(make, n_states=n_states, n_options=n_options, seed=seed)
-    return run_checks(
-        name, "CausalMap", checks, expected_failures=expected_failures, on_fail=on_fail
-    )
+    return Suite(name, "CausalMap", tuple(checks), dict(expected_failures or {}))
+
+
+#: the suite of each kind of component, by the registry's kind names
+_SUITES: dict[str, Callable[..., Suite]] = {
+    "world": _world_suite,
+    "explorer": _explorer_suite,
+    "feature_learner": _feature_learner_suite,
+    "control_law": _control_law_suite,
+    "learner": _learner_suite,
+    "runner": _runner_suite,
+    "causal_map": _causal_map_suite,
+}
+
+
+def conformance_checks(
+    kind: str,
+    component: Any,
+    config: Config = None,
+    *,
+    expected_failures: Mapping[str, str] | None = None,
+    **options: Any,
+) -> Suite:
+    """The checks ``check_<kind>`` would run, as a :class:`Suite` for
+    :func:`parametrize_with_checks`: ``kind`` is ``world``, ``explorer``, ``feature_learner``,
+    ``control_law``, ``learner``, ``runner`` or ``causal_map``; ``component``, ``config``,
+    ``expected_failures`` and the keyword ``options`` are those of ``check_<kind>`` (``world=``,
+    ``seed=``, ``samples=``, ...). Nothing is built until a check runs."""
+    if kind not in _SUITES:
+        raise ValueError(f"conformance_checks: unknown kind {kind!r}; known: {sorted(_SUITES)}")
+    return _SUITES[kind](component, config, expected_failures, **options)

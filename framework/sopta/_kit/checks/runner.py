@@ -128,8 +128,18 @@ class _RunnerChecks:
         runner.close()
         self._runner = None
 
+    def close(self) -> None:
+        """Close the shared runner if a check left it open (a check run as a test of its own
+        ends here, so that no worker pool outlives its test)."""
+        runner, self._runner = self._runner, None
+        if runner is not None:
+            runner.close()
 
-def runner_checks(make: Maker, *, seed: int, items: int) -> list[tuple[str, Callable[[], None]]]:
+
+def runner_checks(
+    make: Maker, *, seed: int, items: int
+) -> tuple[list[tuple[str, Callable[[], None]]], Callable[[], None]]:
+    """The checks, and the cleanup that closes the runner they share."""
     c = _RunnerChecks(make, seed=seed, items=items)
     return [
         ("check_runner_delivers_every_result_once", c.delivers_every_result_once),
@@ -138,4 +148,4 @@ def runner_checks(make: Maker, *, seed: int, items: int) -> list[tuple[str, Call
         ("check_runner_reports_the_failing_job", c.reports_the_failing_job),
         ("check_runner_can_map_again_after_a_failure", c.can_map_again_after_a_failure),
         ("check_runner_close_twice", c.close_twice),
-    ]
+    ], c.close
