@@ -189,6 +189,9 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
 
     data = compare_runs(dirs)
     rows, pairs = data["conditions"], data["probability_of_improvement"]
+    grids = grid_tables(dirs)
+    if grids:
+        data["grids"] = grids
     if as_json:
         from .._experiment.store import finite_json
 
@@ -229,4 +232,74 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
                 f"[{pair['ci95'][0]:.3f}, {pair['ci95'][1]:.3f}]",
             )
         console.print(poi_table)
+    for grid in grids:
+        console.print(_grid_table(grid))
     return 0
+
+
+def grid_tables(dirs: Sequence[Path]) -> list[dict[str, Any]]:
+    """The grid of each experiment run with ``sweep:`` (docs/configs.md, "Grids"): its keys,
+    and one row per grid condition with its base condition, its value of each key (absent:
+    the key does not apply to it) and its final return and greedy statistics."""
+    grids = []
+    for directory in dirs:
+        summary = read_json(directory / "summary.json")
+        grid = summary.get("grid")
+        if not isinstance(grid, dict):
+            continue
+        rows = []
+        for name, point in grid["conditions"].items():
+            cond = summary["conditions"].get(name)
+            if cond is None:
+                raise SoptaError(f"{directory}/summary.json: grid condition {name!r} has no result")
+            rows.append(
+                {
+                    "condition": name,
+                    "base": point["condition"],
+                    "values": point["values"],
+                    "runs": cond["runs"],
+                    "final_return": cond["final_return"],
+                    "greedy_reached_goal": cond["greedy"]["reached_goal"],
+                }
+            )
+        grids.append({"experiment": summary["experiment"], "keys": grid["keys"], "rows": rows})
+    return grids
+
+
+def _grid_table(grid: dict[str, Any]) -> Any:
+    """A grid as a table: a column per sweep key ("-": the key does not apply to that row)."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    table = Table(title=f"grid of {grid['experiment']}: final return per grid condition")
+    crossed = any(row["base"] is not None for row in grid["rows"])
+    keys = [key.removeprefix("agent.") for key in grid["keys"]]
+    table.add_column("grid condition", no_wrap=True)
+    for column in (*(["condition"] if crossed else []), *keys):
+        table.add_column(escape(column))
+    for column in ("runs", "mean", "95% CI", "greedy reaches goal"):
+        table.add_column(column)
+    for row in grid["rows"]:
+        values = [_grid_value(row["values"], key) for key in grid["keys"]]
+        low, high = row["final_return"]["ci95"]
+        reach = row["greedy_reached_goal"]
+        table.add_row(
+            escape(row["condition"]),
+            *([escape(str(row["base"]))] if crossed else []),
+            *(escape(v) for v in values),
+            str(row["runs"]),
+            _number(row["final_return"]["mean"]),
+            f"[{_number(low)}, {_number(high)}]" if _known(low) else "n/a (one run)",
+            f"{100 * reach:.0f}%" if reach is not None else "n/a",
+        )
+    return table
+
+
+def _grid_value(values: dict[str, Any], key: str) -> str:
+    """A sweep value as YAML would show it; "-" where the key does not apply."""
+    import json
+
+    if key not in values:
+        return "-"
+    value = values[key]
+    return value if isinstance(value, str) else json.dumps(value)

@@ -24,12 +24,13 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
 import yaml
-from pydantic import BaseModel, Field, ValidationError, create_model
+from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
 
 from .._base.errors import ConfigError, PluginError
 from .records import ComponentConfig, ConfigModel
 from .registry import Registry, get_registry
 from .safe_yaml import SourceMap, load_yaml_file, parse_yaml_text
+from .sweep import GridPoint, SweepKey, grid_points, parse_sweep
 
 __all__ = [
     "ResolvedExperiment",
@@ -57,7 +58,22 @@ class EvaluationConfig(_Strict):
         50, gt=0, description="episodes at the end of each run averaged into final_return"
     )
     greedy: bool = Field(
-        True, description="after training, run one greedy episode and record its trajectory"
+        True,
+        description="after training, run greedy episodes (greedy_episodes of them) and record "
+        "the first one's trajectory",
+    )
+    greedy_episodes: int = Field(
+        1,
+        gt=0,
+        le=1000,
+        description="greedy episodes after training, each from a generator of its own; the "
+        "summary reports the share that reached the goal and its interval over runs",
+    )
+    greedy_starts: Literal["start", "random"] = Field(
+        "start",
+        description="where the greedy episodes start: 'start', the world's start pose; "
+        "'random', a random free pose per episode (World.reset(rng, random_start=True)): a "
+        "teleport, a privilege of the evaluation that no robot has",
     )
     greedy_every: int | None = Field(
         None,
@@ -66,6 +82,15 @@ class EvaluationConfig(_Strict):
         "learns nothing and changes no training number) and report when the greedy policy "
         "first reached the goal; null: only after training",
     )
+
+    @model_validator(mode="after")
+    def _greedy_episodes_need_greedy(self) -> EvaluationConfig:
+        if not self.greedy and self.greedy_episodes != 1:
+            raise ValueError(
+                f"greedy_episodes: {self.greedy_episodes} with greedy: false (no greedy episode "
+                "is run); set greedy: true or drop greedy_episodes"
+            )
+        return self
 
 
 @dataclass(frozen=True)
@@ -208,6 +233,15 @@ def build_models(registry: Registry) -> ConfigModels:
                 default_factory=dict,
                 description="named variants of the base agent, each a mapping of overrides "
                 "(dotted keys under 'agent', or nested mappings); none = one condition 'default'",
+            ),
+        ),
+        sweep=(
+            dict[str, list[Any]] | None,
+            Field(
+                None,
+                description="a grid of conditions: dotted keys under 'agent' -> lists of values; "
+                "every combination is a condition (crossed with each of 'conditions' when given), "
+                "named from its values (docs/configs.md, 'Grids')",
             ),
         ),
     )
@@ -383,6 +417,8 @@ class ResolvedExperiment:
     sources: dict[str, SourceMap] = field(default_factory=dict)
     #: where the experiment came from, for errors that no key explains
     origin: str = ""
+    #: with ``sweep:``: the grid's keys and each grid condition's base condition and values
+    grid: dict[str, Any] | None = None
 
     @property
     def name(self) -> str:
@@ -411,22 +447,7 @@ def _format_errors(
 ) -> str:
     lines = []
     for error in exc.errors():
-        loc: list[str | int] = []
-        node = data
-        for part in error["loc"]:
-            # discriminated unions insert the tag into loc: skip it
-            if isinstance(node, dict) and part not in node and node.get("type") == part:
-                continue
-            loc.append(part)
-            node = (
-                node.get(part)
-                if isinstance(node, dict)
-                else (
-                    node[part]
-                    if isinstance(node, list) and isinstance(part, int) and part < len(node)
-                    else None
-                )
-            )
+        loc = _error_path(error, data)
         where = fallback
         for n in range(len(loc), -1, -1):
             if tuple(loc[:n]) in sources:
@@ -454,6 +475,26 @@ def _format_errors(
             message = f"unknown type {ctx.get('tag')!r}; known: {ctx.get('expected_tags')}"
         lines.append(f"{where}: {dotted}: {message}{suffix}")
     return "\n".join(lines)
+
+
+def _error_path(error: Any, data: Any) -> list[str | int]:
+    """Where in ``data`` a pydantic error is, without the tags discriminated unions insert."""
+    loc: list[str | int] = []
+    node = data
+    for part in error["loc"]:
+        if isinstance(node, dict) and part not in node and node.get("type") == part:
+            continue
+        loc.append(part)
+        node = (
+            node.get(part)
+            if isinstance(node, dict)
+            else (
+                node[part]
+                if isinstance(node, list) and isinstance(part, int) and part < len(node)
+                else None
+            )
+        )
+    return loc
 
 
 def _shown(value: Any) -> str:
@@ -585,6 +626,11 @@ def resolve(
                 exc, merged, agent_sources, where, ("agent",), f" (in condition {name!r})"
             )
             raise ConfigError(message) from None
+    grid: dict[str, Any] | None = None
+    if data.get("sweep") is not None:
+        grid_of = _Grid(models, registry, base_agent, sources)
+        grid = grid_of.expand(data, raw_conditions, origin)
+        conditions, condition_sources = grid_of.agents, grid_of.sources
     return ResolvedExperiment(
         config=config,
         conditions=conditions,
@@ -593,7 +639,122 @@ def resolve(
         raw=data,
         sources=condition_sources,
         origin=origin,
+        grid=grid,
     )
+
+
+class _Grid:
+    """The conditions of ``sweep:`` (docs/configs.md, "Grids"): every grid point, crossed with
+    each of ``conditions:`` when given (named ``CONDITION-POINT``; the point's values are
+    merged over the condition's overrides), each validated like any condition. A key that does
+    not apply to a point (an unknown key of the section the point's other values chose:
+    ``max_nodes`` for a SOM) is dropped for that point, and the points that then coincide are
+    one condition; a key that applies to no point is an error."""
+
+    def __init__(
+        self, models: ConfigModels, registry: Registry, base_agent: Any, sources: SourceMap
+    ) -> None:
+        self.models, self.registry, self.base_agent = models, registry, base_agent
+        self.base_sources = sources
+        self.agents: dict[str, Any] = {}
+        self.sources: dict[str, SourceMap] = {}
+
+    def expand(self, data: dict[str, Any], raw_conditions: dict[str, Any], origin: str) -> dict:
+        """Fill ``agents`` and ``sources`` with the grid's conditions; return the grid (its
+        keys, and each grid condition's base condition and values) for the summary."""
+        sources = self.base_sources
+        where = sources.get(("sweep",), origin)
+        keys = parse_sweep(data["sweep"], sources, origin)
+        crossed = bool(data.get("conditions"))
+        points = grid_points(keys, len(raw_conditions), where)
+        applied_anywhere: set[str] = set()
+        grid: dict[str, Any] = {"keys": [k.key for k in keys], "conditions": {}}
+        for base, overrides in raw_conditions.items():
+            expanded = _expand_dotted(overrides, sources, ("conditions", base))
+            for point in points:
+                applied = frozenset(k.key for k in keys)
+                while True:
+                    name = point.name(keys, applied)
+                    name = f"{base}-{name}" if crossed else name
+                    try:
+                        agent, agent_sources = self._validated(
+                            name, expanded, keys, point, applied, where
+                        )
+                    except _NotApplying as exc:
+                        applied = applied - exc.keys
+                        continue
+                    break
+                applied_anywhere |= applied
+                if name in self.agents:
+                    continue  # the same values once the keys that do not apply are dropped
+                self.agents[name] = agent
+                self.sources[name] = {
+                    **_prefix(agent_sources, ("agent",)),
+                    (): sources.get(("agent",), where),
+                }
+                values = point.values(keys, applied)
+                grid["conditions"][name] = {
+                    "condition": base if crossed else None,
+                    "values": values,
+                }
+        for key in keys:
+            if key.key not in applied_anywhere:
+                raise ConfigError(
+                    f"{key.where}: sweep: {key.key}: applies to no grid point (an unknown key of "
+                    "its section in every one)"
+                )
+        return grid
+
+    def _validated(
+        self,
+        name: str,
+        condition: tuple[dict[str, Any], SourceMap],
+        keys: tuple[SweepKey, ...],
+        point: GridPoint,
+        applied: frozenset[str],
+        where: str,
+    ) -> tuple[Any, SourceMap]:
+        """The grid condition's agent config and where its keys came from (a point's value:
+        its line in the sweep); :class:`_NotApplying` names the keys to drop."""
+        point_sources: SourceMap = {
+            ("p", k.key): k.value_where[i]
+            for k, i in zip(keys, point.choice, strict=True)
+            if k.key in applied
+        }
+        over, over_sources = _expand_dotted(point.values(keys, applied), point_sources, ("p",))
+        expanded, exp_sources = copy.deepcopy(condition[0]), dict(condition[1])
+        overrides = deep_merge(expanded, over, exp_sources, over_sources)
+        agent_sources: SourceMap = {
+            p[1:]: s for p, s in self.base_sources.items() if p[:1] == ("agent",)
+        }
+        cond_sources = {p[1:]: s for p, s in exp_sources.items() if p[:1] == ("agent",)}
+        merged = deep_merge(
+            copy.deepcopy(self.base_agent), overrides.get("agent", {}), agent_sources, cond_sources
+        )
+        _check_types({"agent": merged}, self.registry, _prefix(agent_sources, ("agent",)), where)
+        try:
+            return self.models.agent.model_validate(merged), agent_sources
+        except ValidationError as exc:
+            paths = {tuple(_error_path(e, merged)): e["type"] for e in exc.errors()}
+            foreign = frozenset(
+                k.key
+                for k in keys
+                if k.key in applied and paths.get(k.path[1:]) == "extra_forbidden"
+            )
+            if foreign and len(foreign) == len(paths):
+                raise _NotApplying(foreign) from None
+            message = _format_errors(
+                exc, merged, agent_sources, where, ("agent",), f" (in condition {name!r})"
+            )
+            raise ConfigError(message) from None
+
+
+class _NotApplying(Exception):
+    """The only errors of a grid point are unknown keys that the sweep set: drop them."""
+
+    def __init__(self, keys: frozenset[str]) -> None:
+        super().__init__(", ".join(sorted(keys)))
+        self.keys = keys
 
 
 def load_experiment(

@@ -214,6 +214,8 @@ def _run_locked(
                     final_window=config.evaluation.final_window,
                     greedy=config.evaluation.greedy,
                     greedy_every=config.evaluation.greedy_every,
+                    greedy_episodes=config.evaluation.greedy_episodes,
+                    greedy_starts=config.evaluation.greedy_starts,
                     feature_set=feature_set_of(run, config.runs, config.feature_sets),
                     agent=agent,
                     config_dir=config_dir,
@@ -266,6 +268,8 @@ def _run_locked(
         wall,
         feature_sets=config.feature_sets,
     )
+    if experiment.grid is not None:
+        summary["grid"] = experiment.grid  # what `sopta compare` draws as the grid's table
     write_json(out / "summary.json", summary)
     draw_figures(store, registry)
     return summary

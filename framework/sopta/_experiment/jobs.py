@@ -130,6 +130,9 @@ class TaskJob:
     inputs: dict[str, dict[str, str]] = field(default_factory=dict)
     #: a greedy episode after every this many training episodes (None: only at the end)
     greedy_every: int | None = None
+    #: greedy episodes after training, and where they start ("start" or "random")
+    greedy_episodes: int = 1
+    greedy_starts: str = "start"
 
     @property
     def label(self) -> str:
@@ -276,18 +279,17 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
             curve.after(episode + 1, agent)
     files["episodes.csv"] = log.sha256
     greedy: dict[str, Any] | None = None
+    evaluation: dict[str, Any] | None = None
     if job.greedy:
+        random_start = job.greedy_starts == "random"
         record = run_episode(
-            agent, np.random.default_rng(seeds["evaluation"]), learn=False, record=True
+            agent,
+            np.random.default_rng(seeds["evaluation"]),
+            learn=False,
+            record=True,
+            random_start=random_start,
         )
-        greedy = {
-            "ret": record.ret,
-            "reached_goal": record.reached_goal,
-            "decisions": record.decisions,
-            "steps": record.steps,
-            "collisions": record.collisions,
-            "peeks": record.peeks,
-        }
+        greedy = _greedy_outcome(record)
         write_json(
             run_dir / "greedy.json",
             {
@@ -299,6 +301,15 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
             },
         )
         files["greedy.json"] = file_sha256(run_dir / "greedy.json")
+        evaluation = {
+            "starts": job.greedy_starts,
+            "episodes": [
+                greedy,
+                *_more_greedy_episodes(
+                    agent, seeds["evaluation"], job.greedy_episodes, random_start
+                ),
+            ],
+        }
     suffix = getattr(agent.learner, "file_suffix", ".npz")
     agent.learner.save(run_dir / f"policy{suffix}")
     files[f"policy{suffix}"] = file_sha256(run_dir / f"policy{suffix}")
@@ -313,6 +324,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         "feature_set": job.feature_set,
         "final_return": float(np.mean(window)),
         "greedy": greedy,
+        "greedy_episodes": evaluation,
         "control_law_fits": fits,
         "greedy_curve": curve.as_dict(),
         "wall_s": time.perf_counter() - start,
@@ -322,6 +334,41 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     if not job.attempt:
         store.commit_run(job.condition, job.run, attempt, result)
     return result
+
+
+#: the stream of the greedy episodes after the first (a list of three seeds: no greedy-curve
+#: evaluation, seeded [evaluation, episodes], draws the same numbers)
+_GREEDY_STREAM = 0
+
+
+def _greedy_outcome(record: Any) -> dict[str, Any]:
+    return {
+        "ret": record.ret,
+        "reached_goal": record.reached_goal,
+        "decisions": record.decisions,
+        "steps": record.steps,
+        "collisions": record.collisions,
+        "peeks": record.peeks,
+    }
+
+
+def _more_greedy_episodes(
+    agent: Any, seed: int, episodes: int, random_start: bool
+) -> list[dict[str, Any]]:
+    """Greedy episodes 1 .. episodes-1 (the first is recorded apart), each from a generator of
+    its own: from the world's start they differ only where the world or the learner draws from
+    it (sensor noise, ties); from random starts each starts at its own random free pose."""
+    return [
+        _greedy_outcome(
+            run_episode(
+                agent,
+                np.random.default_rng([seed, _GREEDY_STREAM, i]),
+                learn=False,
+                random_start=random_start,
+            )
+        )
+        for i in range(1, episodes)
+    ]
 
 
 class _GreedyCurve:

@@ -51,6 +51,7 @@ def _run_record(store: ResultsStore, condition: str, run: int, final_window: int
         "final_goal_share": float(log["reached_goal"][-final_window:].mean()),
         "greedy_curve": result.get("greedy_curve"),
         "greedy": result.get("greedy"),
+        "greedy_episodes": result.get("greedy_episodes"),
     }
 
 
@@ -78,8 +79,33 @@ def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             if reached
             else None,
             "steps_to_goal": float(np.median([g["steps"] for g in reached])) if reached else None,
+            **_greedy_episodes_summary(records),
         },
         **_curve_summary([r["greedy_curve"] for r in records if r.get("greedy_curve")]),
+    }
+
+
+def _greedy_episodes_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+    """With ``evaluation.greedy_episodes: N``: each run's share of its N greedy episodes that
+    reached the goal, and the mean share over runs with its Student t 95% interval (clipped to
+    [0, 1]); ``reached_goal`` above stays the share of runs whose first greedy episode did."""
+    from .._analysis.stats import summarize
+
+    evaluations = [r["greedy_episodes"] for r in records if r.get("greedy_episodes")]
+    if not evaluations:
+        return {}
+    shares = [float(np.mean([e["reached_goal"] for e in ev["episodes"]])) for ev in evaluations]
+    stats = summarize(np.array(shares))
+    lo, hi = stats["ci95"]
+    return {
+        "episodes_per_run": len(evaluations[0]["episodes"]),
+        "starts": evaluations[0]["starts"],
+        "goal_share": {
+            "mean": stats["mean"],
+            "se": stats["se"],
+            "ci95": [float(np.clip(lo, 0.0, 1.0)), float(np.clip(hi, 0.0, 1.0))],
+        },
+        "goal_shares": shares,
     }
 
 
@@ -136,6 +162,7 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
             f", median {greedy['decisions_to_goal']:.0f} decisions / "
             f"{greedy['steps_to_goal']:.0f} steps"
         )
+    text += _greedy_share_text(greedy)
     if cond.get("peeks_per_episode"):
         text += f"; {cond['peeks_per_episode']:.0f} peeks/episode"
     during = cond.get("greedy_during_training")
@@ -146,3 +173,19 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
             f"{100 * during['runs_reaching_goal']:.0f}% of runs"
         )
     return text
+
+
+def _greedy_share_text(greedy: dict[str, Any]) -> str:
+    """With more than one greedy episode per run: the share of them reaching the goal."""
+    share = greedy.get("goal_share")
+    if share is None or greedy["episodes_per_run"] < 2:
+        return ""
+    lo, hi = share["ci95"]
+    # one run has no interval (null in summary.json, NaN before it is written)
+    known = lo is not None and hi is not None and np.isfinite(lo) and np.isfinite(hi)
+    interval = f" (95% CI {100 * lo:.0f}..{100 * hi:.0f}%)" if known else ""
+    starts = "random starts" if greedy["starts"] == "random" else "the start"
+    return (
+        f" and {100 * share['mean']:.0f}%{interval} of {greedy['episodes_per_run']} greedy "
+        f"episodes per run from {starts}"
+    )

@@ -180,17 +180,23 @@ def run_episode(
     episode: int = 0,
     learn: bool = True,
     record: bool = False,
+    random_start: bool = False,
 ) -> EpisodeRecord:
     """One episode: choose an option in the winner's state, run it, learn from (R, k, s').
 
     The world is reset with ``rng``; with ``learn=False`` the learner is only asked for
     ``greedy`` decisions (an evaluation episode: nothing is learned). ``record=True`` keeps the
-    trajectory, the pose where each option started and its name. Raises SoptaError when an
+    trajectory, the pose where each option started and its name. ``random_start=True`` starts
+    at a random free pose (``World.reset(rng, random_start=True)``: a teleport, a privilege of
+    an evaluation, not something the robot does). Raises SoptaError when an
     option ends without taking a primitive step (it would loop forever).
     """
     start = time.perf_counter()
     world, learner, options = agent.world, agent.learner, agent.options
-    observation: FloatArray = world.reset(rng)
+    # the keyword only when asked: a world written before random starts still runs episodes
+    observation: FloatArray = (
+        world.reset(rng, random_start=True) if random_start else world.reset(rng)
+    )
     ctx = OptionContext(
         world,
         agent.features,
