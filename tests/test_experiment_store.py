@@ -53,6 +53,11 @@ def test_run_writes_the_whole_store(tmp_path: Path) -> None:
         "reached_goal": 1.0,
         "decisions_to_goal": 2.0,
         "steps_to_goal": 5.0,
+        # evaluation.greedy_episodes (default 1): the share of them per run, over runs
+        "episodes_per_run": 1,
+        "starts": "start",
+        "goal_share": {"mean": 1.0, "se": 0.0, "ci95": [1.0, 1.0]},
+        "goal_shares": [1.0, 1.0, 1.0],
     }
     on_disk = json.loads((out / "summary.json").read_text())
     assert on_disk == summary
