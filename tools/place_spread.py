@@ -1,4 +1,5 @@
-"""Where do options end in one view? A diagnostic of issue 16 (docs/places.md).
+"""Where do options end in one view, and what ends their climbs? A diagnostic of issue 16
+(docs/places.md, docs/places_control.md).
 
 Learns one feature set of a config, runs ``EPISODES`` episodes of random options from the
 world's start (as a place model's exploration does), and for every view (winner where an
@@ -12,23 +13,55 @@ this diagnostic), three ways:
   into k places, however it is done, could reach. If the spread stays large at k = 3, the view
   is not a few aliased places but a smear: hill climbing ends anywhere in it.
 
-    python tools/place_spread.py configs/sopta.yaml [seed] [episodes]
+It also prints the heading spread (circular standard deviation) per view, the share of
+executions that go to their (view, option)'s most frequent next view, and the decisions
+(option executions) per episode.
+
+``--why`` adds the stop-reason diagnostic: for the first ``WHY_LIMIT`` executions, at the
+end pose (on a second world placed there, so the episode is not disturbed) with the winner
+``j`` there,
+
+* whether some primitive the climb may take (not the option's inverse under
+  ``forbid_inverse``) still raises ``a_j`` (the climb hit its ``max_steps`` cap) or none does
+  (a local maximum over the primitives);
+* whether some pair of primitives raises ``a_j`` (a ridge: two moves climb where one cannot);
+* whether some pose within 10 cm and 18 degrees (a 5 x 5 x 5 grid) has a higher ``a_j``;
+* the distance reached, ``||x - w_j||``, against the smallest distance of that unit over
+  ``FREE_POSES`` random free poses (1.0: the best the map offers), and how many metres the end
+  position lies from that best pose.
+
+Extra arguments are config overrides (``agent.actions.laws=[...]``); ``--`` starts another
+candidate measured on the same features.
+
+    python tools/place_spread.py configs/sopta.yaml [seed] [episodes] [--why] [overrides ...]
 """
 
 from __future__ import annotations
 
 import sys
+from collections import Counter
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
+from sopta import SoptaError
 from sopta._config.models import load_experiment
-from sopta._experiment.assembly import build_agent, learn_features, seeds_for
+from sopta._experiment.assembly import build_agent, build_world, learn_features, seeds_for
 from sopta._runtime.options import OptionContext
+
+WHY_LIMIT = 1500
+FREE_POSES = 20_000
 
 
 def spread(points: np.ndarray) -> float:
     return float(np.sqrt(points[:, 0].var() + points[:, 1].var()))
+
+
+def heading_spread_deg(theta: np.ndarray) -> float:
+    """Circular standard deviation sqrt(-2 ln R) in degrees."""
+    length = float(np.hypot(np.cos(theta).mean(), np.sin(theta).mean()))
+    return float(np.degrees(np.sqrt(-2.0 * np.log(max(length, 1e-12)))))
 
 
 def kmeans_spread(points: np.ndarray, k: int, rng: np.random.Generator) -> float:
@@ -46,38 +79,142 @@ def kmeans_spread(points: np.ndarray, k: int, rng: np.random.Generator) -> float
     return float(np.sqrt(best / len(points)))
 
 
-def main(config: str, seed: int = 100, episodes: int = 100) -> None:
-    experiment = load_experiment(Path(config), [f"seed={seed}"])
+def distance(x: np.ndarray, prototype: np.ndarray) -> float:
+    return float(np.sqrt(((x - prototype) ** 2).sum()))
+
+
+class StopDiagnostic:
+    """Why a climb ended, judged at its end pose on a probe world (privileged: peeks and
+    placements that no robot has)."""
+
+    def __init__(self, probe: Any, features: Any, rng: np.random.Generator) -> None:
+        self.probe = probe
+        self.features = features
+        self.prototypes = features.prototypes
+        self.inverse = [probe.inverse_action(a) for a in range(probe.n_actions)]
+        best = np.full(len(self.prototypes), np.inf)
+        self.best_position = np.zeros((len(self.prototypes), 2))
+        for _ in range(FREE_POSES):
+            pose = probe.sample_free_pose(rng)
+            x = probe.place(pose)
+            d = np.sqrt(((self.prototypes - x) ** 2).sum(axis=1))
+            closer = d < best
+            best[closer] = d[closer]
+            self.best_position[closer] = pose[:2]
+        self.best = best
+        self.rows: list[tuple[bool, bool, bool, float, float]] = []
+
+    def judge(self, pose: np.ndarray, excluded: int) -> None:
+        probe = self.probe
+        x = probe.place(pose)
+        unit = self.features.winner(x)
+        w = self.prototypes[unit]
+        here = distance(x, w)
+        allowed = [a for a in range(probe.n_actions) if a != excluded]
+        primitive = any(distance(probe.peek(a), w) < here for a in allowed)
+        pair = False
+        for first in allowed:
+            probe.move(first)
+            pair = any(distance(probe.peek(a), w) < here for a in allowed)
+            probe.place(pose)
+            if pair:
+                break
+        nearby = False
+        for dx in np.linspace(-0.1, 0.1, 5):
+            for dy in np.linspace(-0.1, 0.1, 5):
+                for dt in np.radians(np.linspace(-18.0, 18.0, 5)):
+                    try:
+                        y = probe.place(pose + np.array([dx, dy, dt]))
+                    except SoptaError:  # not free: outside the map or in a wall
+                        continue
+                    if distance(y, w) < here - 1e-9:
+                        nearby = True
+                        break
+                if nearby:
+                    break
+            if nearby:
+                break
+        away = float(np.hypot(*(pose[:2] - self.best_position[unit])))
+        self.rows.append((primitive, pair, nearby, here / max(self.best[unit], 1e-9), away))
+
+    def report(self) -> None:
+        rows = np.array(self.rows, dtype=float)
+        n = len(rows)
+        cap = rows[:, 0].mean()
+        local = rows[:, 0] == 0
+        print(f"  stop reasons over {n} executions (at the end pose, winner there):")
+        print(f"    a primitive still climbs (the max_steps cap):             {cap:.1%}")
+        print(f"    a local maximum over the primitives:                      {local.mean():.1%}")
+        if local.any():
+            print(
+                f"      of those, a pair of primitives climbs (a ridge):          "
+                f"{rows[local, 1].mean():.1%}"
+            )
+            print(
+                f"      of those, a pose within 10 cm and 18 deg is better:      "
+                f"{rows[local, 2].mean():.1%}"
+            )
+        ratio = rows[:, 3]
+        print(
+            "    distance to the prototype reached / best over free poses: median "
+            f"{np.median(ratio):.2f}, quartiles {np.quantile(ratio, 0.25):.2f}-"
+            f"{np.quantile(ratio, 0.75):.2f}"
+        )
+        print(
+            "    metres from the end position to that best free pose:       median "
+            f"{np.median(rows[:, 4]):.2f}"
+        )
+
+
+def measure(
+    experiment: Any, features: Any, seeds: dict[str, int], episodes: int, why: bool
+) -> None:
     condition = next(c for c in experiment.conditions.values() if c.actions.type == "options")
-    registry = experiment.registry
-    seeds = seeds_for(seed, 0)
-    features, _ = learn_features(condition, registry, experiment.config_dir, seeds["features"])
     agent = build_agent(
-        condition, registry, features, config_dir=experiment.config_dir, seeds=seeds
+        condition, experiment.registry, features, config_dir=experiment.config_dir, seeds=seeds
     )
+    diagnostic = None
+    if why:
+        probe = build_world(condition, experiment.registry, experiment.config_dir, seeds["world"])
+        diagnostic = StopDiagnostic(probe, features, np.random.default_rng(0))
     rng = np.random.default_rng(seeds["places"])
-    rows = []  # previous view, option, view, x, y, hill-climbing steps
+    rows = []  # previous view, option, view, x, y, theta
+    decisions = []
     for _ in range(episodes):
         ctx = OptionContext(agent.world, features, 1.0, agent.world.reset(rng))
+        n = 0
         while not ctx.done:
             option = int(rng.integers(len(agent.options)))
             ctx.begin_option()
             before = ctx.winner
-            agent.options[option].execute(ctx)
+            chosen = agent.options[option]
+            chosen.execute(ctx)
+            n += 1
             if ctx.done:
                 break
-            x, y, _ = agent.world.pose.tolist()
-            rows.append((before, option, ctx.winner, x, y))
+            pose = agent.world.pose
+            rows.append((before, option, ctx.winner, *pose.tolist()))
+            if diagnostic is not None and len(diagnostic.rows) < WHY_LIMIT:
+                law = getattr(chosen, "laws", (None,))[-1]
+                action = int(getattr(chosen, "action", -1))
+                excluded = (
+                    agent.world.inverse_action(action)
+                    if getattr(law, "forbid_inverse", False) and action >= 0
+                    else -1
+                )
+                diagnostic.judge(pose, excluded)
+        decisions.append(n)
     data = np.array(rows)
     views = data[:, 2].astype(int)
     k_rng = np.random.default_rng(0)
-    whole, context, k2, k3 = [], [], [], []
+    whole, headings, context, k2, k3 = [], [], [], [], []
     for v in np.unique(views):
         here = data[views == v]
         if len(here) < 10:
             continue
         points = here[:, 3:5]
         whole.append(spread(points))
+        headings.append(heading_spread_deg(here[:, 5]))
         keys = here[:, 0] * 1000 + here[:, 1]
         inside = [
             (spread(points[keys == key]), int((keys == key).sum()))
@@ -88,17 +225,53 @@ def main(config: str, seed: int = 100, episodes: int = 100) -> None:
             context.append(np.average([s for s, _ in inside], weights=[n for _, n in inside]))
         k2.append(kmeans_spread(points, 2, k_rng))
         k3.append(kmeans_spread(points, 3, k_rng))
+    pairs = Counter(zip(data[:, 0].astype(int), data[:, 1].astype(int), strict=True))
+    outcomes = Counter(zip(data[:, 0].astype(int), data[:, 1].astype(int), views, strict=True))
+    top = sum(max(c for (s, o, _), c in outcomes.items() if (s, o) == pair) for pair in pairs)
     print(
-        f"{config} seed {seed}: {len(data)} executions over {episodes} episodes, "
-        f"{len(whole)} views reached at least 10 times"
+        f"{len(data)} executions over {episodes} episodes, {len(whole)} views reached at least "
+        f"10 times, median {np.median(decisions):.0f} decisions per episode"
     )
     print(f"median spread of the end positions in one view:               {np.median(whole):.2f} m")
-    print(
-        f"  within one (previous view, option, view) context (>= 5 times): {np.median(context):.2f} m"
-    )
+    within = np.median(context)
+    print(f"  within one (previous view, option, view) context (>= 5 times): {within:.2f} m")
     print(f"  within k-means clusters, k = 2:                              {np.median(k2):.2f} m")
     print(f"  within k-means clusters, k = 3:                              {np.median(k3):.2f} m")
+    print(
+        f"median heading spread of the end poses in one view:          "
+        f"{np.median(headings):.0f} deg"
+    )
+    print(f"executions to their (view, option)'s most frequent next view:  {top / len(data):.1%}")
+    if diagnostic is not None:
+        diagnostic.report()
+
+
+def main(argv: list[str]) -> None:
+    config, rest = argv[0], argv[1:]
+    numbers = []
+    while rest and rest[0].isdigit() and len(numbers) < 2:
+        numbers.append(int(rest.pop(0)))
+    seed, episodes = (numbers + [100, 100][len(numbers) :])[:2]
+    why = "--why" in rest
+    rest = [a for a in rest if a != "--why"]
+    candidates: list[list[str]] = [[]]
+    for arg in rest:
+        if arg == "--":
+            candidates.append([])
+        else:
+            candidates[-1].append(arg)
+    seeds = seeds_for(seed, 0)
+    features = None
+    for overrides in candidates:
+        experiment = load_experiment(Path(config), [f"seed={seed}", *overrides])
+        condition = next(c for c in experiment.conditions.values() if c.actions.type == "options")
+        if features is None:  # the laws do not change the features: learn them once
+            features, _ = learn_features(
+                condition, experiment.registry, experiment.config_dir, seeds["features"]
+            )
+        print(f"\n{config} seed {seed} {' '.join(overrides) or '(as configured)'}:")
+        measure(experiment, features, seeds, episodes, why)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1], *(int(a) for a in sys.argv[2:]))
+    main(sys.argv[1:])
