@@ -30,10 +30,19 @@ end pose (on a second world placed there, so the episode is not disturbed) with 
   ``FREE_POSES`` random free poses (1.0: the best the map offers), and how many metres the end
   position lies from that best pose.
 
+``--landscape`` describes the features themselves, whatever the control law: on a grid of free
+poses (10 cm, 9 degrees: the turn of one primitive) it counts, for every unit, the grid poses
+where the unit wins and its activation is at least the winning activation at all 26 grid
+neighbours (the local
+maxima a climb on this grid could end at: hill climbing on the current winner climbs
+``max_i a_i``) and the spread of their positions. Many maxima
+metres apart mean no local climb ends at one place per view.
+
 Extra arguments are config overrides (``agent.actions.laws=[...]``); ``--`` starts another
 candidate measured on the same features.
 
-    python tools/place_spread.py configs/sopta.yaml [seed] [episodes] [--why] [overrides ...]
+    python tools/place_spread.py configs/sopta.yaml [seed] [episodes] [--why] [--landscape]
+        [overrides ...]
 """
 
 from __future__ import annotations
@@ -166,6 +175,64 @@ class StopDiagnostic:
         )
 
 
+def landscape(probe: Any, features: Any, cell: float = 0.1, headings: int = 40) -> None:
+    """Local maxima of every unit's activation on a grid of free poses (see the module)."""
+    x0, y0, x1, y1 = _bounds(probe)
+    xs = np.arange(x0 + cell / 2, x1, cell)
+    ys = np.arange(y0 + cell / 2, y1, cell)
+    thetas = np.linspace(-np.pi, np.pi, headings, endpoint=False)
+    prototypes = features.prototypes
+    act = np.full((len(xs), len(ys), headings), -np.inf)
+    win = np.full((len(xs), len(ys), headings), -1)
+    for i, x in enumerate(xs):
+        for j, y in enumerate(ys):
+            for k, theta in enumerate(thetas):
+                try:
+                    scan = probe.place(np.array([x, y, theta]))
+                except SoptaError:
+                    break  # the position is not free: no heading is
+                d = np.sqrt(((prototypes - scan) ** 2).sum(axis=1))
+                win[i, j, k] = int(np.argmin(d))
+                act[i, j, k] = -d[win[i, j, k]]
+    free = win >= 0
+    peak = free.copy()
+    for di in (-1, 0, 1):
+        for dj in (-1, 0, 1):
+            for dk in (-1, 0, 1):
+                if di == dj == dk == 0:
+                    continue
+                shifted = np.full_like(act, -np.inf)
+                src = act[max(di, 0) : len(xs) + min(di, 0), max(dj, 0) : len(ys) + min(dj, 0)]
+                shifted[
+                    max(-di, 0) : len(xs) + min(-di, 0), max(-dj, 0) : len(ys) + min(-dj, 0)
+                ] = src
+                shifted = np.roll(shifted, -dk, axis=2)  # headings wrap around
+                peak &= act >= shifted
+    counts, spreads = [], []
+    for unit in range(len(prototypes)):
+        here = peak & (win == unit)
+        if not here.any():
+            continue
+        i, j, _ = np.nonzero(here)
+        counts.append(len(i))
+        spreads.append(spread(np.stack([xs[i], ys[j]], axis=1)))
+    print(
+        f"  landscape on a {cell:g} m x {360 / headings:g} deg grid of free poses: "
+        f"{int(free.sum())} poses, {len(counts)} units with a local maximum"
+    )
+    print(
+        f"    local maxima per unit: median {np.median(counts):.0f} "
+        f"(quartiles {np.quantile(counts, 0.25):.0f}-{np.quantile(counts, 0.75):.0f}); "
+        f"spread of their positions: median {np.median(spreads):.2f} m"
+    )
+
+
+def _bounds(world: Any) -> tuple[float, float, float, float]:
+    rng = np.random.default_rng(0)
+    points = np.array([world.sample_free_pose(rng)[:2] for _ in range(5000)])
+    return (*points.min(axis=0).tolist(), *points.max(axis=0).tolist())
+
+
 def measure(
     experiment: Any, features: Any, seeds: dict[str, int], episodes: int, why: bool
 ) -> None:
@@ -253,7 +320,8 @@ def main(argv: list[str]) -> None:
         numbers.append(int(rest.pop(0)))
     seed, episodes = (numbers + [100, 100][len(numbers) :])[:2]
     why = "--why" in rest
-    rest = [a for a in rest if a != "--why"]
+    grid = "--landscape" in rest
+    rest = [a for a in rest if a not in ("--why", "--landscape")]
     candidates: list[list[str]] = [[]]
     for arg in rest:
         if arg == "--":
@@ -269,6 +337,12 @@ def main(argv: list[str]) -> None:
             features, _ = learn_features(
                 condition, experiment.registry, experiment.config_dir, seeds["features"]
             )
+            if grid:
+                print(f"\n{config} seed {seed}: the features' landscape")
+                probe = build_world(
+                    condition, experiment.registry, experiment.config_dir, seeds["world"]
+                )
+                landscape(probe, features)
         print(f"\n{config} seed {seed} {' '.join(overrides) or '(as configured)'}:")
         measure(experiment, features, seeds, episodes, why)
 
