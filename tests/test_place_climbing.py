@@ -157,3 +157,18 @@ def test_compound_climbs_are_deterministic_and_end_with_the_episode(mode: str) -
         ctx = start(world, features)
         law(moves=["ahead*5"], mode=mode).run(ctx, AHEAD)  # never steps after the cap
         assert ctx.steps <= cap
+
+
+def test_a_learner_that_redefines_its_activation_is_honoured() -> None:
+    class Counting(FakeFeatureLearner):
+        calls = 0
+
+        def activation(self, x: FloatArray, unit: int) -> float:
+            Counting.calls += 1
+            return 2.0 * super().activation(x, unit)  # the same order of poses
+
+    world, features = two_bumps()
+    counting = Counting(features.prototypes)
+    ctx = start(world, counting)
+    law(moves=["ahead*5"]).run(ctx, AHEAD)
+    assert world.pose[0] == 7.0 and Counting.calls > 0

@@ -34,7 +34,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from sopta import ControlLaw, FloatArray, OptionContext, SoptaError, World
+from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError, World
 
 __all__ = ["CompoundHillClimbing", "compound_distances", "parse_move"]
 
@@ -142,6 +142,9 @@ class CompoundHillClimbing(ControlLaw):
                 "(World.inverse_action); use mode 'lookahead'"
             )
         measure = _sampled if self.mode == "sampled" else _looked_ahead
+        # the interface's activation is -||x - w||, computed here from the prototypes for
+        # every move at once; a learner that redefines activation() is honoured
+        own_activation = type(ctx.features).activation is not FeatureLearner.activation
         unit = ctx.winner
         follow_winner = self.target == "current_winner"
         for _ in range(self.max_steps):
@@ -149,6 +152,8 @@ class CompoundHillClimbing(ControlLaw):
                 unit = ctx.winner
             prototype = ctx.features.prototypes[unit]
             here = float(compound_distances(ctx.observation[None, :], prototype)[0])
+            if own_activation:
+                here = -ctx.features.activation(ctx.observation, unit)
             best: Move | None = None
             for candidates in (primitives, compounds):
                 rows = measure(ctx, candidates, inverse)
@@ -156,7 +161,10 @@ class CompoundHillClimbing(ControlLaw):
                     return  # the episode ended while sampling
                 if len(candidates) == 0:
                     continue
-                rises = here - compound_distances(rows, prototype)
+                if own_activation:
+                    rises = here + np.array([ctx.features.activation(r, unit) for r in rows])
+                else:
+                    rises = here - compound_distances(rows, prototype)
                 m = int(np.argmax(rises))  # lowest index on ties
                 if rises[m] > self.tolerance:
                     best = candidates[m]
