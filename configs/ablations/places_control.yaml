@@ -17,7 +17,7 @@ conditions:
     agent.actions.laws:
       - {type: trajectory_following}
       - {type: compound_hill_climbing, forbid_inverse: true}
-  jumps:                    # 10 cm and 18-degree jumps, 2.5 cm sidesteps, turn-and-go pairs
+  jumps:                    # 10 cm and 18-degree jumps, 10 cm sidesteps, turn-and-go pairs
     agent.actions.laws:
       - {type: trajectory_following}
       - type: compound_hill_climbing
