@@ -9,13 +9,18 @@ and on a noiseless ring the filtered clone must name the place.
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
 from collections import Counter
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import sopta
+from sopta_plugins.causal_map import TransitionCounts
 from sopta_plugins.clone_graph import CloneGraph
 from sopta_plugins.clone_graph._kernels import (
     Sequences,
@@ -294,3 +299,76 @@ def test_bad_episodes_and_calls_raise_clear_errors():
         model.predict_views(2)
     with pytest.raises(sopta.SoptaError, match="more than 20000000"):
         CloneGraph(10_000, 4, n_clones=10)
+
+
+# -- as the topological level of a real run --------------------------------------------------
+ROOT = Path(__file__).resolve().parents[1]
+SOPTA = str(Path(sys.executable).with_name("sopta"))
+SMALL = [
+    "runs=1",
+    "episodes=3",
+    "agent.explorer.steps=3000",
+    "agent.explorer.restart_every=300",
+    "agent.place_exploration_episodes=2",
+    "agent.places={type: clone_graph, n_clones: 3, em_iterations: 5, viterbi_iterations: 2}",
+]
+
+
+def test_a_run_learns_over_the_clone_graphs_places(tmp_path):
+    out = tmp_path / "out"
+    done = subprocess.run(
+        [
+            SOPTA,
+            "run",
+            str(ROOT / "configs" / "sopta.yaml"),
+            *SMALL,
+            "--conditions",
+            "options",
+            "--workers",
+            "1",
+            "--quiet",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert done.returncode == 0, done.stderr
+    result = json.loads((out / "conditions" / "options" / "run-0" / "result.json").read_text())
+    fit = result["places_fit"]
+    assert fit["model"] == "clone_graph" and fit["episodes"] == 2
+    assert fit["executions"] > 0 and 0 < fit["clones_used"] <= 40 * 3
+    assert np.all(np.diff(fit["em_objective"]) >= -1e-9)
+    quality = result["place_quality"]
+    assert quality["held_out_executions"] == 0 or np.isfinite(quality["view_loglik"])
+    # the causal map's states are the places: clone indices, beyond the 40 views
+    causal = TransitionCounts.load(out / "conditions" / "options" / "run-0" / "causal_map.npz")
+    assert causal.n_states == 40 * 3
+
+
+def test_bad_clone_graph_configs_are_refused_with_the_key(tmp_path):
+    for value, words in (
+        ("{type: clone_graph, n_clones: 0}", "n_clones"),
+        ("{type: clone_graph, pseudocount: -1}", "pseudocount"),
+    ):
+        done = subprocess.run(
+            [
+                SOPTA,
+                "run",
+                str(ROOT / "configs" / "sopta.yaml"),
+                f"agent.places={value}",
+                *SMALL[:4],
+                "--conditions",
+                "options",
+                "--quiet",
+                "--out",
+                str(tmp_path / "bad"),
+            ],
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
+        assert done.returncode == 2, (value, done.stderr)
+        assert done.stderr.startswith("sopta: error:") and words in done.stderr, done.stderr
+        assert "Traceback" not in done.stderr

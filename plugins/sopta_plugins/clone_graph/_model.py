@@ -23,7 +23,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from sopta import FloatArray, IntArray, SoptaError, load_state, save_state, state_int
+from sopta import FloatArray, IntArray, PlaceModel, SoptaError, load_state, save_state, state_int
 
 from ._kernels import Sequences, e_step, e_step_numpy, viterbi_counts, viterbi_counts_numpy
 
@@ -45,7 +45,7 @@ class EpisodeLike(Protocol):
     def options(self) -> IntArray: ...
 
 
-class CloneGraph:
+class CloneGraph(PlaceModel):
     """An action-conditioned HMM with ``n_clones`` hidden clones per view.
 
     Hidden state ``z = v * n_clones + k`` is clone ``k`` of view ``v`` and emits only ``v``.
@@ -114,6 +114,12 @@ class CloneGraph:
     def n_hidden(self) -> int:
         """Hidden states: ``n_views * n_clones``."""
         return self.n_views * self.n_clones
+
+    @property
+    def n_places(self) -> int:
+        """Every clone is a place: ``n_views * n_clones`` (those no episode needed stay
+        unvisited)."""
+        return self.n_hidden
 
     # -- training ------------------------------------------------------------------------------
     def sequences(self, episodes: Sequence[EpisodeLike]) -> Sequences:
@@ -190,15 +196,16 @@ class CloneGraph:
         return step(self.T, self.pi, seqs, self.n_clones)[3]
 
     # -- filtering -----------------------------------------------------------------------------
-    def reset(self, view: int) -> int:
+    def reset(self, view: int, observation: FloatArray | None = None) -> int:
         """A new episode whose first distinctive state shows ``view``: the belief is ``pi`` on
-        the view's clones; returns the most probable clone."""
+        the view's clones; returns the most probable clone. The sensation is not used: the
+        clones tell places apart by their history alone."""
         view = self._check_view(view)
         self._view = view
         self._belief = _normalise(self.pi[self._clones(view)].copy())
         return self.place()
 
-    def step(self, option: int, view: int) -> int:
+    def step(self, option: int, view: int, observation: FloatArray | None = None) -> int:
         """Option ``option`` ended where ``view`` is seen: one step of forward filtering,
         ``b'(z') ∝ sum_z b(z) T[option, z, z']`` on the clones of ``view``; returns the most
         probable clone. Should ``view`` be impossible from the belief (only without a
