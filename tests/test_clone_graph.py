@@ -372,3 +372,16 @@ def test_bad_clone_graph_configs_are_refused_with_the_key(tmp_path):
         assert done.returncode == 2, (value, done.stderr)
         assert done.stderr.startswith("sopta: error:") and words in done.stderr, done.stderr
         assert "Traceback" not in done.stderr
+
+
+def test_the_benchmark_runs_and_returns_sane_records():
+    import sopta_plugins.clone_graph as plugin
+
+    [bench] = plugin.sopta_benchmarks()
+    assert bench.name == "clone_graph"
+    records = bench.run(True)
+    assert len(records) == 2
+    for record in records:
+        assert record.unit == "executions/s" and record.value > 0
+        assert record.baseline == "numpy reference" and record.baseline_value
+        assert record.ratio == pytest.approx(record.value / record.baseline_value)

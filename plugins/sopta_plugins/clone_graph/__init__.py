@@ -10,7 +10,7 @@ from typing import Literal
 from pydantic import Field
 
 import sopta
-from sopta import BuildContext, ComponentConfig, ComponentSpec, ConfigError
+from sopta import BenchmarkSpec, BuildContext, ComponentConfig, ComponentSpec, ConfigError
 
 from ._model import CloneGraph
 
@@ -70,5 +70,19 @@ def sopta_place_models() -> list[ComponentSpec]:
             description="clone-structured cognitive graph: EM/Viterbi-trained clones of every "
             "view, forward filtering (George et al. 2021)",
             load=CloneGraph.load,
+        )
+    ]
+
+
+@sopta.hookimpl
+def sopta_benchmarks() -> list[BenchmarkSpec]:
+    from ._bench import run_clone_graph_benchmark
+
+    return [
+        BenchmarkSpec(
+            name="clone_graph",
+            run=run_clone_graph_benchmark,
+            description="clone_graph Baum-Welch E-step executions/s, numba kernel vs numpy "
+            "reference",
         )
     ]
