@@ -1,0 +1,24 @@
+# The topological level (issue 16; docs/places_clone_graph.md): sopta's agent (configs/sopta.yaml)
+# with the learner's state being the raw winner (the paper's state), the built-in `history`
+# place model, or the clone-structured cognitive graph `clone_graph` (George et al. 2021).
+# High-level actions only: every row is a variant of sopta.yaml's `options` condition, over the
+# same features per run. The clone graph's values were chosen on the tuning seed 100; the
+# results are reported on seed 1. All rows at once (the features are learned once per run):
+#   sopta run configs/ablations/places_clone_graph.yaml seed=1 runs=8 --out runs/places-s1
+extends: ../sopta.yaml
+name: places-clone-graph
+conditions:
+  primitive: null                      # not a variant of the options: left out
+  options: {}                          # the winner: configs/sopta.yaml as it is
+  # a place per frequent (previous view, option, view), fitted on the same exploration
+  history:
+    agent.places: {type: history}
+    agent.place_exploration_episodes: 200
+  # 5 clones per view, EM only (Viterbi training lowered the held-out likelihood on seed 100)
+  clone_graph:
+    agent.places: {type: clone_graph, n_clones: 5, pseudocount: 0.01, viterbi_iterations: 0}
+    agent.place_exploration_episodes: 200
+  # 3 clones per view: fewer places for SARSA to learn values of
+  clone_graph_3:
+    agent.places: {type: clone_graph, n_clones: 3, pseudocount: 0.01, viterbi_iterations: 0}
+    agent.place_exploration_episodes: 200
