@@ -4,7 +4,8 @@
 # High-level actions only: every row is a variant of sopta.yaml's `options` condition, over the
 # same features per run. The clone graph's values were chosen on the tuning seed 100; the
 # results are reported on seed 1. All rows at once (the features are learned once per run):
-#   sopta run configs/ablations/places_clone_graph.yaml seed=1 runs=8 --out runs/places-s1
+#   sopta run configs/ablations/places_clone_graph.yaml seed=1 runs=4 --out runs/places-s1
+# or one row: --conditions clone_graph (the same numbers per run)
 extends: ../sopta.yaml
 name: places-clone-graph
 conditions:
