@@ -385,3 +385,14 @@ def test_the_benchmark_runs_and_returns_sane_records():
         assert record.unit == "executions/s" and record.value > 0
         assert record.baseline == "numpy reference" and record.baseline_value
         assert record.ratio == pytest.approx(record.value / record.baseline_value)
+
+
+def test_the_conformance_kit_passes():
+    import sopta.testing
+    import sopta_plugins.clone_graph as plugin
+
+    check = getattr(sopta.testing, "check_place_model", None)
+    if check is None:  # the kit's place-model checks landed on main after this branch's merge
+        pytest.skip("sopta.testing.check_place_model is not in this checkout")
+    results = check(plugin.sopta_place_models()[0])
+    assert results and all(r.status == "passed" for r in results)
