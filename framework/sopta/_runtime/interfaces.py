@@ -193,7 +193,10 @@ class FeatureLearner(ABC):
 
     The activation of unit i for input x is ``-||x - w_i||`` (minus the Euclidean distance), so
     each unit's activation has its maximum, 0, exactly at its prototype: hill-climbing on it
-    drives the robot towards the place whose view best matches the prototype.
+    drives the robot towards the place whose view best matches the prototype. A learner may
+    measure the distance in an encoding of the sensation instead (:meth:`encode`): then the
+    activation is ``-||encode(x) - unit_codes[i]||`` and ``prototypes`` are the units' views in
+    the sensation's own space (for pictures).
     """
 
     #: input dimension
@@ -217,6 +220,29 @@ class FeatureLearner(ABC):
     @abstractmethod
     def partial_fit(self, samples: FloatArray) -> None:
         """Train online on ``samples`` (n, dim), one sample at a time in order."""
+
+    def new_segment(self) -> None:
+        """The next sample does not follow the last one in time: the explorer moved the robot
+        to another pose (a restart) between them. A learner that uses the order of the walk
+        (which samples are a step apart) must not join the two; the default ignores it, as a
+        learner of single sensations may. Explorers call it between two samples they train
+        on, never before the first."""
+        return None
+
+    def encode(self, samples: FloatArray) -> FloatArray:
+        """The sensations (n, dim) in the space where this learner measures distance, shape
+        (n, code_size). The default is the sensations themselves. A learner with a learned
+        encoding overrides it together with :attr:`unit_codes` and with every query
+        (``winner``, ``winners``, ``activations``, ``activation``, ``quantization_error``),
+        which then hold for ``-||encode(x) - unit_codes[i]||``; the conformance kit checks the
+        queries against these two."""
+        return checked_samples(samples, self.dim, type(self).__name__)
+
+    @property
+    def unit_codes(self) -> FloatArray:
+        """Where each unit lives in the space of :meth:`encode`, shape (n_units, code_size):
+        the prototypes by default (the units live in the sensations' own space)."""
+        return self.prototypes
 
     @abstractmethod
     def winner(self, x: FloatArray) -> int:

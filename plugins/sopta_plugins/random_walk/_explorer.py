@@ -104,6 +104,13 @@ class RandomWalkExplorer(sopta.Explorer):
         hold = 0
         for step in range(c.steps):
             if c.restart_every is not None and step > 0 and step % c.restart_every == 0:
+                # the restart teleports the robot: the learner is told between the last sample
+                # before it and the first after it (batch boundaries change nothing for it)
+                if filled:
+                    learner.partial_fit(batch[:filled])
+                    batch = np.empty_like(batch)
+                    filled = 0
+                learner.new_segment()
                 record(world.place(world.sample_free_pose(rng)))
                 restarts += 1
                 hold = 0

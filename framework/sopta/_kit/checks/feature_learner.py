@@ -113,8 +113,19 @@ class _FeatureChecks:
 
     def queries_agree_with_numpy(self) -> None:
         learner = self.trained()
-        w = np.array(learner.prototypes)
-        d2 = ((self.samples[:, None, :] - w[None, :, :]) ** 2).sum(axis=2)
+        # distances in the learner's own space: the sensations themselves unless it encodes
+        # them (FeatureLearner.encode and unit_codes)
+        w = np.array(learner.unit_codes)
+        z = np.array(learner.encode(self.samples))
+        expect(
+            z.ndim == 2
+            and w.ndim == 2
+            and z.shape[1] == w.shape[1]
+            and len(z) == len(self.samples),
+            f"FeatureLearner.encode(samples) has shape {z.shape} and unit_codes {w.shape}: they "
+            f"must be ({len(self.samples)}, k) and ({learner.n_units}, k)",
+        )
+        d2 = ((z[:, None, :] - w[None, :, :]) ** 2).sum(axis=2)
         nearest = d2.min(axis=1)
         winners = np.asarray(learner.winners(self.samples))
         chosen = d2[np.arange(len(d2)), winners]
