@@ -38,6 +38,8 @@ CHECKS: dict[str, Callable[..., list[Any]]] = {
 #: PER_ESTIMATOR_CHECK_PARAMS): the SOM initialises from its first init_samples samples
 CHECK_CONFIGS: dict[tuple[str, str], dict[str, Any]] = {
     ("feature_learner", "som"): {"init_samples": 50},
+    # the encoding is solved once this many samples have come (the kit trains on 400)
+    ("feature_learner", "laplacian"): {"encoder_samples": 100, "basis": 32, "dims": 4},
     ("explorer", "random_walk"): {"steps": 300, "min_coverage": 0.0},
     ("runner", "local"): {"workers": 2},
     ("learner", "qnet"): {"learning_starts": 8, "batch_size": 8, "hidden_sizes": [16]},
