@@ -32,11 +32,41 @@ from .registry import Registry, get_registry
 from .safe_yaml import SourceMap, load_yaml_file, parse_yaml_text
 
 __all__ = [
+    "MAX_EPISODES",
+    "MAX_NAME",
+    "MAX_RUNS",
     "ResolvedExperiment",
     "apply_override",
     "build_models",
     "load_experiment",
+    "name_problem",
 ]
+
+#: the most runs (and feature sets) and training episodes per run a config may ask for
+MAX_RUNS = 10_000
+MAX_EPISODES = 1_000_000
+#: the longest experiment or condition name (each becomes one directory name)
+MAX_NAME = 64
+
+
+def name_problem(name: object, *, dots: bool) -> str | None:
+    """Why ``name`` cannot be an experiment (``dots``) or condition name, or None.
+
+    A name is a name, not a path: it becomes one directory (``runs/<name>``,
+    ``conditions/<name>``), so it must be a single portable directory name -- ASCII letters,
+    digits, ``_`` and ``-`` (and ``.`` inside an experiment name), at most MAX_NAME characters,
+    never ``.`` or ``..`` and never starting with ``.`` (sopta's own hidden files) or ``-``."""
+    allowed = "letters, digits, _ or -" + (" or ." if dots else "")
+    if not isinstance(name, str) or not name:
+        return "must be a non-empty string"
+    if len(name) > MAX_NAME:
+        return f"is {len(name)} characters long; a name has at most {MAX_NAME}"
+    extra = "_-." if dots else "_-"
+    if not all(c.isascii() and (c.isalnum() or c in extra) for c in name):
+        return f"must be ASCII {allowed} (it names a directory, not a path)"
+    if name[0] in ".-":
+        return "must not start with . or - (it names a directory, not a path)"
+    return None
 
 
 class _Strict(ConfigModel):
@@ -54,7 +84,10 @@ class EvaluationConfig(_Strict):
     """How runs are evaluated and summarised."""
 
     final_window: int = Field(
-        50, gt=0, description="episodes at the end of each run averaged into final_return"
+        50,
+        gt=0,
+        le=MAX_EPISODES,
+        description="episodes at the end of each run averaged into final_return",
     )
     greedy: bool = Field(
         True, description="after training, run one greedy episode and record its trajectory"
@@ -62,6 +95,7 @@ class EvaluationConfig(_Strict):
     greedy_every: int | None = Field(
         None,
         gt=0,
+        le=MAX_EPISODES,
         description="also run a greedy episode after every this many training episodes (it "
         "learns nothing and changes no training number) and report when the greedy policy "
         "first reached the goal; null: only after training",
@@ -181,15 +215,25 @@ def build_models(registry: Registry) -> ConfigModels:
         description=(str, Field("", description="free text")),
         seed=(
             int,
-            Field(0, ge=0, description="base seed; run r uses seeds derived from (seed, r)"),
+            Field(
+                0, ge=0, lt=2**63, description="base seed; run r uses seeds derived from (seed, r)"
+            ),
         ),
-        runs=(int, Field(20, gt=0, description="independent runs (seeds) per condition")),
-        episodes=(int, Field(500, gt=0, description="training episodes per run")),
+        # sizes are bounded here, at validation, not by a failure (or the memory) mid-run
+        runs=(
+            int,
+            Field(20, gt=0, le=MAX_RUNS, description="independent runs (seeds) per condition"),
+        ),
+        episodes=(
+            int,
+            Field(500, gt=0, le=MAX_EPISODES, description="training episodes per run"),
+        ),
         feature_sets=(
             int | None,
             Field(
                 None,
                 gt=0,
+                le=MAX_RUNS,
                 description="learn this many feature sets and spread the runs over them (each "
                 "shared by runs / feature_sets task runs; the paper's 'runs for one feature "
                 "set'); null: one feature set per run",
@@ -545,6 +589,11 @@ def resolve(
     config = _validate(models.experiment, data, sources, origin)
     if config.name is None:
         config = config.model_copy(update={"name": path.stem if path else "experiment"})
+    problem = name_problem(config.name, dots=True)
+    if problem is not None:
+        where = sources.get(("name",), origin)
+        hint = "" if "name" in data else " (the name comes from the file's name: set name:)"
+        raise ConfigError(f"{where}: name: {config.name!r} {problem}{hint}")
     if config.feature_sets is not None and config.runs % config.feature_sets:
         where = sources.get(("feature_sets",), sources.get(("runs",), origin))
         raise ConfigError(
@@ -557,8 +606,9 @@ def resolve(
     raw_conditions = data.get("conditions") or {"default": {}}
     for name, overrides in raw_conditions.items():
         where = sources.get(("conditions", name), origin)
-        if not isinstance(name, str) or not name.replace("_", "").replace("-", "").isalnum():
-            raise ConfigError(f"{where}: conditions: name {name!r} must be letters, digits, - or _")
+        problem = name_problem(name, dots=False)
+        if problem is not None:
+            raise ConfigError(f"{where}: conditions: name {name!r} {problem}")
         if not isinstance(overrides, dict):
             raise ConfigError(f"{where}: conditions.{name}: expected a mapping of overrides")
         expanded, exp_sources = _expand_dotted(overrides, sources, ("conditions", name))

@@ -36,6 +36,12 @@ AUTOLOAD_ENV = "SOPTA_DISABLE_PLUGIN_AUTOLOAD"
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
 
 
+#: what a plugin's own code (its import, its hooks) may raise without stopping sopta: any
+#: error, and sys.exit() -- a plugin that exits at import must not end ``sopta validate`` or
+#: ``sopta run`` with status 0 and no output (a CI would count that as a pass)
+_PLUGIN_FAILURES = (Exception, SystemExit)
+
+
 @dataclass(frozen=True, slots=True)
 class Provider:
     """Where a plugin comes from: its registration name and distribution."""
@@ -129,7 +135,7 @@ class Registry:
                 else:
                     try:
                         module = importlib.import_module(name)
-                    except Exception as exc:
+                    except _PLUGIN_FAILURES as exc:
                         known = ", ".join(sorted(entry_points)) or "none"
                         raise PluginError(
                             f"plugin {name!r} is neither an installed sopta plugin "
@@ -154,7 +160,7 @@ class Registry:
         )
         try:
             module = ep.load()
-        except Exception as exc:
+        except _PLUGIN_FAILURES as exc:
             message = f"{provider} failed to import: {type(exc).__name__}: {exc}"
             if strict:
                 raise PluginError(message) from None
@@ -203,7 +209,7 @@ class Registry:
             provider = self._providers[impl.plugin_name]
             try:
                 records = impl.function()
-            except Exception as exc:
+            except _PLUGIN_FAILURES as exc:
                 message = f"{provider}: hook {hook_name} raised {type(exc).__name__}: {exc}"
                 self.failures[f"{impl.plugin_name}.{hook_name}"] = message
                 warnings.warn(f"sopta: {message}", RuntimeWarning, stacklevel=2)
@@ -310,7 +316,13 @@ class Registry:
         if not isinstance(name, str):
             raise PluginError(f"{kind} config has no 'type'")
         component = self.get(kind, name)
-        return component.spec.factory(config, context or BuildContext())
+        try:
+            return component.spec.factory(config, context or BuildContext())
+        except SystemExit as exc:
+            raise PluginError(
+                f"{component.provider}: the {kind} factory of {name!r} called sys.exit"
+                f"({exc.code!r}) instead of raising an error"
+            ) from None
 
     def benchmarks(self) -> dict[str, RegisteredBenchmark]:
         if self._benchmarks is None:

@@ -116,7 +116,10 @@ class LearnedHillClimbingConfig(ComponentConfig):
         "measure its error (fit report)",
     )
     max_transitions: int | None = Field(
-        100_000, ge=1, description="fit on at most the walk's first this many transitions"
+        100_000,
+        ge=1,
+        le=100_000_000,
+        description="fit on at most the walk's first this many transitions",
     )
     max_steps: int = Field(200, ge=1, description="cap on climbing moves per run of the law")
     tolerance: float = Field(

@@ -325,6 +325,10 @@ def _polygon(vertices: Any, source: str, what: str) -> Polygon:
         if len(np.unique(coords, axis=0)) < 3:
             raise sopta.SoptaError(f"{source}: {what} needs at least 3 distinct vertices")
         polygon = Polygon(coords)
+    if polygon.area <= 0:  # before validity: GEOS calls collinear vertices a self-intersection
+        raise sopta.SoptaError(
+            f"{source}: {what} has zero area (its vertices lie on one line); give it width"
+        )
     if not polygon.is_valid:
         raise sopta.SoptaError(
             f"{source}: {what} is not a valid polygon: {explain_validity(polygon)} (a "

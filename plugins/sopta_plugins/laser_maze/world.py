@@ -100,7 +100,9 @@ class LaserMazeConfig(sopta.ComponentConfig):
         90.0, gt=0.0, le=3600.0, description="turn rate of left/right in degrees/s (Table 1)"
     )
     dt: float = Field(0.1, gt=0.0, le=10.0, description="duration of one primitive step in seconds")
-    max_steps: int = Field(2000, ge=1, description="steps after which an episode is truncated")
+    max_steps: int = Field(
+        2000, ge=1, le=10_000_000, description="steps after which an episode is truncated"
+    )
     goal_radius: float = Field(
         0.5, gt=0.0, description="the episode terminates within this distance (m) of the goal"
     )
@@ -269,6 +271,15 @@ class LaserMazeWorld(sopta.World):
                 raise sopta.ConfigFieldError(
                     "map", f"{g.where.get(what, g.source)}: the map's {what} {problem}"
                 )
+        distance = float(np.hypot(start[0] - goal[0], start[1] - goal[1]))
+        if distance <= config.goal_radius and not config.random_start:
+            field = "start" if config.start is not None else "goal" if config.goal else "map"
+            raise sopta.ConfigFieldError(
+                field,
+                f"the start ({float(start[0]):g}, {float(start[1]):g}) lies within goal_radius "
+                f"({config.goal_radius:g} m) of the goal ({float(goal[0]):g}, {float(goal[1]):g}): "
+                "every episode would end at its first step",
+            )
         if not g.same_part((float(start[0]), float(start[1])), (float(goal[0]), float(goal[1]))):
             field = "goal" if config.goal is not None else "start" if config.start else "map"
             raise sopta.ConfigFieldError(

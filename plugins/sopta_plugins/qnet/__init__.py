@@ -8,7 +8,7 @@ docs/learning.md.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Annotated, Literal
 
 from pydantic import Field, model_validator
 
@@ -27,13 +27,20 @@ if TYPE_CHECKING:
 
 __all__ = ["QNetConfig", "build_qnet"]
 
+#: the largest replay buffer and hidden layer a config may ask for
+MAX_BUFFER = 1_000_000
+MAX_WIDTH = 4096
+
 
 class QNetConfig(ComponentConfig):
     """Config of the ``qnet`` learner (DQN-style, with SMDP targets)."""
 
     type: Literal["qnet"] = "qnet"
-    hidden_sizes: tuple[int, ...] = Field(
-        (64, 64), description="widths of the hidden layers of the MLP (empty: linear)"
+    hidden_sizes: tuple[Annotated[int, Field(ge=1, le=MAX_WIDTH)], ...] = Field(
+        (64, 64),
+        max_length=16,
+        description="widths of the hidden layers of the MLP (empty: linear; at most 16 layers "
+        f"of at most {MAX_WIDTH} units)",
     )
     activation: Literal["relu", "tanh"] = Field("relu", description="hidden-layer nonlinearity")
     normalization: Literal["zscore", "scale", "none"] = Field(
@@ -49,13 +56,20 @@ class QNetConfig(ComponentConfig):
     )
     gamma: float = Field(1.0, ge=0.0, le=1.0, description="discount per primitive step")
     lr: float = Field(1e-3, gt=0.0, description="Adam learning rate")
-    batch_size: int = Field(32, ge=1, description="transitions per gradient step")
-    buffer_size: int = Field(10_000, ge=1, description="capacity of the replay buffer")
+    batch_size: int = Field(32, ge=1, le=65_536, description="transitions per gradient step")
+    buffer_size: int = Field(
+        10_000,
+        ge=1,
+        le=MAX_BUFFER,
+        # bounded at validation: the buffer is allocated whole when the task starts, after the
+        # features were learned (10**12 transitions would be tens of TiB)
+        description=f"capacity of the replay buffer (at most {MAX_BUFFER:_} transitions)",
+    )
     learning_starts: int = Field(
         100, ge=1, description="transitions stored before the first gradient step"
     )
     train_every: int = Field(1, ge=1, description="decisions between gradient phases")
-    gradient_steps: int = Field(1, ge=1, description="gradient steps per gradient phase")
+    gradient_steps: int = Field(1, ge=1, le=10_000, description="gradient steps per gradient phase")
     target_update: Literal["periodic", "polyak"] = Field(
         "periodic", description="hard copy every target_period steps, or polyak averaging"
     )
@@ -95,8 +109,6 @@ class QNetConfig(ComponentConfig):
 
     @model_validator(mode="after")
     def _consistent(self) -> QNetConfig:
-        if any(width < 1 for width in self.hidden_sizes):
-            raise ValueError(f"hidden_sizes must be positive, got {list(self.hidden_sizes)}")
         if self.epsilon_min > self.epsilon:
             raise ValueError(f"epsilon_min {self.epsilon_min} exceeds epsilon {self.epsilon}")
         if self.batch_size > self.buffer_size:

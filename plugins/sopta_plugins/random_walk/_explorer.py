@@ -24,7 +24,7 @@ class RandomWalkConfig(sopta.ComponentConfig):
     the start pose of the T-maze never leaves the top corridor)."""
 
     type: Literal["random_walk"] = "random_walk"
-    steps: int = Field(50_000, ge=1, description="primitive actions to take in all")
+    steps: int = Field(50_000, ge=1, le=100_000_000, description="primitive actions to take in all")
     max_hold: int = Field(
         40, ge=1, description="each action is repeated for a uniform random 1..max_hold steps"
     )
@@ -42,6 +42,7 @@ class RandomWalkConfig(sopta.ComponentConfig):
     batch_size: int = Field(
         1000,
         ge=1,
+        le=1_000_000,  # a batch of sensations is held in memory at once
         description="sensations are passed to the learner this many at a time, in order "
         "(speed only: the learners train sample by sample)",
     )

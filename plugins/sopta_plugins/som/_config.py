@@ -56,6 +56,7 @@ class SOMConfig(sopta.ComponentConfig):
     init_samples: int = Field(
         500,
         ge=1,
+        le=1_000_000,  # buffered in memory
         description="the first this many samples are buffered to initialise the map from, then "
         "trained on in order (so batch boundaries never change the result)",
     )
