@@ -632,7 +632,7 @@ def _kill_main_while_workers_run(slow: Project, name: str, sig: signal.Signals) 
     _, err = main.communicate(timeout=60)
     assert not survivors, f"pool workers {survivors} outlived the main process ({sig.name})"
     if sig == signal.SIGTERM:
-        assert main.returncode == 130 and "sopta: interrupted" in err, err
+        assert main.returncode == 143 and "sopta: interrupted by SIGTERM" in err, err
         no_traceback(err)
     if out.exists():
         before = snapshot(out)
@@ -878,3 +878,454 @@ def test_a_finished_directory_says_how_to_rerun_and_overwrite_moves_it_aside(
     kept = {p.relative_to(aside[0]): p.read_bytes() for p in aside[0].rglob("*") if p.is_file()}
     assert kept == before  # moved, never deleted or changed
     assert numbers(out) == project.numbers
+
+
+# -- issue 20: hostile input ---------------------------------------------------------------------
+# Each class of issue 20 at its cause: the store never writes through a link or outside its
+# directory, every file a command reads is verified (or its fields checked) before a number is
+# taken from it, every size a config asks for is bounded at validation, and every refusal says
+# what and where (exit 2), never "internal error".
+def _reseal(path: Path, edit: Callable[[dict[str, Any]], None]) -> None:
+    """Edit a result.json and recompute its own sha256, as a crafting adversary would."""
+    from sopta._experiment.store import sealed
+
+    record = json.loads(path.read_text())
+    edit(record)
+    record.pop("record_sha256", None)
+    path.write_text(json.dumps(sealed(record)))
+
+
+def _recompute_file_digest(out: Path, condition: str, run: int, name: str) -> None:
+    """After crafting a run's file: record its new sha256 (and row count) in result.json."""
+    from sopta._experiment.store import file_sha256
+
+    path = _run(out, condition, run, name)
+
+    def edit(record: dict[str, Any]) -> None:
+        record["files"][name] = file_sha256(path)
+        if name == "episodes.csv":
+            record["episodes_rows"] = len(path.read_text().splitlines()) - 1
+
+    _reseal(_run(out, condition, run, "result.json"), edit)
+
+
+def test_links_inside_a_results_directory_are_never_written_through(project: Project) -> None:
+    out = project.copy_results("links")
+    precious = project.root / "precious.txt"
+    precious.write_text("keep me")
+    elsewhere = project.copy_results("links-elsewhere")
+    before = snapshot(elsewhere)
+    (out / ".lock").unlink(missing_ok=True)
+    (out / ".lock").symlink_to(precious)
+    (out / "config.yaml").unlink()
+    (out / "config.yaml").symlink_to(precious)
+    shutil.rmtree(_run(out, "options", 1, ""))
+    _run(out, "options", 1, "").symlink_to(_run(elsewhere, "options", 1, ""))
+    (out / "summary.json").unlink()
+    result = project.run(out, "--resume")
+    assert result.returncode == 0, result.stderr
+    assert precious.read_text() == "keep me"  # neither the lock nor config.yaml wrote there
+    assert snapshot(elsewhere) == before  # nor the redone run
+    assert f"removed the link {out / '.lock'}" in result.stderr
+    assert f"removed {_run(out, 'options', 1, '')} (a link" in result.stderr
+    assert not any(p.is_symlink() for p in out.rglob("*"))
+    assert numbers(out) == project.numbers
+
+
+def test_a_results_directory_is_never_inside_another_and_leftovers_are_only_its_own(
+    project: Project,
+) -> None:
+    out = project.copy_results("outer")
+    inner = run_cli("run", "exp.yaml", "--out", str(out / "sub" / "inner"), cwd=project.root)
+    assert inner.returncode == 2 and f"is inside the results directory {out}" in inner.stderr
+    no_traceback(inner.stderr)
+    assert not (out / "sub").exists()
+    # a copy that a user keeps inside (or a run that started there before the outer one):
+    # the outer resume never takes its files for its own leftovers
+    kept = out / "backup" / "conditions" / "options" / ".run-1.0123456789ab" / "episodes.csv"
+    kept.parent.mkdir(parents=True)
+    kept.write_text("episode\n")
+    result = project.run(out, "--resume")
+    assert result.returncode == 0, result.stderr
+    assert kept.is_file()
+    # --overwrite never moves a results directory that lies inside
+    holder = project.root / "holder"
+    shutil.rmtree(holder, ignore_errors=True)
+    holder.mkdir()
+    project.copy_results("holder/inner")
+    refused = project.run(holder, "--overwrite")
+    assert refused.returncode == 2 and "holds another results directory" in refused.stderr
+    assert (holder / "inner" / "experiment.json").is_file()
+
+
+def test_a_damaged_experiment_json_never_lets_another_config_take_the_feature_sets(
+    project: Project,
+) -> None:
+    out = project.copy_results("foreign-features")
+    report = _feature(out, "set-0.json")
+    record = json.loads(report.read_text())
+    report.write_text(json.dumps({**record, "experiment_hash": "0123456789abcdef"}))
+    (out / "experiment.json").write_text("{}")  # parses, but identifies nothing
+    before = snapshot(out / "features")
+    refused = project.run(out, "--resume")
+    assert refused.returncode == 2, refused.stderr
+    assert "experiment.json: damaged" in refused.stderr and "--overwrite" in refused.stderr
+    assert snapshot(out / "features") == before
+    # the same damage where every result is this experiment's: the resume repairs it
+    out = project.copy_results("empty-experiment-json")
+    (out / "experiment.json").write_text("{}")
+    for verb in (["inspect"], ["plot"], ["map"], ["plan", "--goal", "9,5"]):
+        read = run_cli(verb[0], str(out), *verb[1:], cwd=project.root)
+        assert read.returncode == 2, (verb, read.stderr)
+        assert f"{out / 'experiment.json'}: damaged: no 'experiment'" in read.stderr, read.stderr
+        no_traceback(read.stderr)
+    repaired = project.run(out, "--resume")
+    assert repaired.returncode == 0 and "rewrote the damaged" in repaired.stderr, repaired.stderr
+    assert numbers(out) == project.numbers
+
+
+@pytest.mark.parametrize(
+    ("override", "message"),
+    [
+        ("name=../../escaped", "name: '../../escaped' must be ASCII letters"),
+        ("name=.hidden", "name: '.hidden' must not start with"),
+        (f"conditions.{'c' * 300}={{}}", "is 300 characters long; a name has at most 64"),
+        ("conditions.a/b={}", "conditions: name 'a/b' must be ASCII"),
+        ("runs=1000000000", "runs: Input should be less than or equal to 10000"),
+        ("episodes=10000000000", "episodes: Input should be less than or equal to 1000000"),
+        (
+            "agent.learner={type: qnet, buffer_size: 1000000000000}",
+            "agent.learner.buffer_size: Input should be less than or equal to 1000000",
+        ),
+        (
+            "agent.learner={type: qnet, hidden_sizes: [100000000]}",
+            "agent.learner.hidden_sizes.0: Input should be less than or equal to 4096",
+        ),
+    ],
+)
+def test_names_and_sizes_are_bounded_at_validation(
+    project: Project, override: str, message: str
+) -> None:
+    started = time.monotonic()
+    result = run_cli("run", "exp.yaml", override, "--quiet", cwd=project.root, timeout=60)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    no_traceback(result.stderr)
+    assert time.monotonic() - started < 30  # refused before any job is planned
+    assert (
+        not (project.root / "escaped").exists() and not (project.root.parent / "escaped").exists()
+    )
+    assert not (project.root / "runs").exists()
+
+
+def _moved_project(project: Project, root: Path) -> Path:
+    """The config, its map and a copy of the reference results in a directory of their own;
+    a resume there records where the inputs now are."""
+    shutil.copy(project.root / "exp.yaml", root / "exp.yaml")
+    shutil.copy(project.root / "t.yaml", root / "t.yaml")
+    out = root / "out"
+    shutil.copytree(project.reference, out)
+    resumed = run_cli("run", "exp.yaml", "--out", str(out), "--resume", "--quiet", cwd=root)
+    assert resumed.returncode == 0, resumed.stderr
+    return out
+
+
+def test_plan_plot_and_map_use_the_recorded_map_and_refuse_an_edited_one(
+    project: Project, tmp_path: Path
+) -> None:
+    out = _moved_project(project, tmp_path)
+    here = run_cli("plan", str(out), "--goal", "9,5", "--json", cwd=tmp_path)
+    assert here.returncode == 0, here.stderr
+    # from another directory, whose t.yaml is another map: the recorded one is used
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    text = (tmp_path / "t.yaml").read_text()
+    (elsewhere / "t.yaml").write_text(text.replace("[6, 0]", "[6, 1]").replace("[4, 0]", "[4, 1]"))
+    there = run_cli("plan", str(out), "--goal", "9,5", "--json", cwd=elsewhere)
+    assert there.returncode == 0, there.stderr
+    assert json.loads(there.stdout) == json.loads(here.stdout)
+    # the map edited since the experiment ran: every command that rebuilds the world refuses
+    (tmp_path / "t.yaml").write_text(text.replace("goal: {x: 5.0, y: 0.5}", "goal: {x: 5.0, y: 1}"))
+    for verb in (["plot"], ["map"], ["plan", "--goal", "9,5"]):
+        result = run_cli(verb[0], str(out), *verb[1:], cwd=tmp_path)
+        assert result.returncode == 2, (verb, result.stderr)
+        assert f"{tmp_path / 't.yaml'}: input file t.yaml (named in agent.world) changed" in (
+            result.stderr
+        ), result.stderr
+        no_traceback(result.stderr)
+
+
+def test_plan_refuses_a_feature_file_that_does_not_verify(project: Project) -> None:
+    out = project.copy_results("plan-features")
+    feature = _feature(out, "set-1.npz")
+    feature.write_bytes(_feature(out, "set-0.npz").read_bytes())  # a valid file, not set 1
+    result = run_cli("plan", str(out), "--goal", "9,5", cwd=project.root)
+    assert result.returncode == 2, result.stderr
+    assert "feature set 1 of run 1 of 'options' does not verify" in result.stderr
+    assert "set-1.npz does not match the sha256" in result.stderr
+    no_traceback(result.stderr)
+
+
+def test_the_greedy_block_of_result_json_is_verified_against_greedy_json(
+    project: Project,
+) -> None:
+    out = project.copy_results("greedy-edit")
+    path = _run(out, "options", 0, "result.json")
+    edited = json.loads(path.read_text())
+    edited["greedy"]["reached_goal"] = True
+    edited["greedy_curve"] = {"every": 1, "first_goal_episode": 1}
+    path.write_text(json.dumps(edited))
+    crafted = _run(out, "options", 1, "result.json")
+    _reseal(crafted, lambda record: record["greedy"].update(reached_goal=True))
+    result = project.run(out, "--resume")
+    assert result.returncode == 0, result.stderr
+    assert (
+        "redoing conditions/options/run-0: result.json does not match its own sha256"
+        in result.stderr
+    )
+    assert (
+        "redoing conditions/options/run-1: result.json's greedy reached_goal (True) is not "
+        "greedy.json's (False)" in result.stderr
+    ), result.stderr
+    assert numbers(out) == project.numbers
+
+
+def test_figures_are_drawn_from_verified_runs_only(project: Project) -> None:
+    from sopta._experiment.results_figures import _greedy_to_draw, _returns_matrix
+    from sopta._experiment.store import ResultsStore
+
+    out = project.copy_results("figure-runs")
+    shutil.copytree(_run(out, "options", 1, ""), out / "conditions" / "options" / "run-1-backup")
+    shutil.copytree(_run(out, "options", 1, ""), out / "conditions" / "options" / "run-x")
+    greedy = _run(out, "options", 0, "greedy.json")
+    greedy.write_text(greedy.read_text().replace('"reached_goal": false', '"reached_goal": true'))
+    store = ResultsStore(out)
+    assert _returns_matrix(store, "options", 2).shape == (1, 3)  # run 1 only: 0 is edited
+    assert _greedy_to_draw(store, "options", 2) == _run(out, "options", 1, "greedy.json")
+    plotted = run_cli("plot", str(out), cwd=project.root)
+    assert plotted.returncode == 0, plotted.stderr
+    resumed = project.run(out, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "redoing conditions/options/run-0: greedy.json does not match" in resumed.stderr
+    assert numbers(out) == project.numbers
+
+
+@pytest.mark.parametrize(
+    ("content", "message"),
+    [
+        ("{}", "not a usable sopta summary: no 'experiment' name"),
+        ("[1]", "not a usable sopta summary: a JSON list, not an object"),
+        ("runs=-5", "conditions.options.runs: -5 is not a count of at least 1"),
+        ("reached_goal=7", "conditions.options.greedy.reached_goal: 7 is not a share in [0, 1]"),
+        ("final_returns=[]", "conditions.options.final_returns: 0 values for 2 runs"),
+    ],
+)
+def test_compare_refuses_a_damaged_or_implausible_summary(
+    project: Project, content: str, message: str
+) -> None:
+    out = project.copy_results(f"compare-{abs(hash(content))}")
+    summary = json.loads((out / "summary.json").read_text())
+    if content.startswith(("{", "[")):
+        (out / "summary.json").write_text(content)
+    else:
+        key, value = content.split("=")
+        entry = summary["conditions"]["options"]
+        (entry["greedy"] if key == "reached_goal" else entry)[key] = json.loads(value)
+        (out / "summary.json").write_text(json.dumps(summary))
+    result = run_cli("compare", str(out), str(project.reference), cwd=project.root)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert f"{out / 'summary.json'}: {message}" in result.stderr or message in result.stderr
+    assert str(out / "summary.json") in result.stderr
+    no_traceback(result.stderr)
+
+
+def test_a_plugin_that_exits_at_import_is_a_failure_not_a_pass(tmp_path: Path) -> None:
+    shutil.copy(TMAZE, tmp_path / "t.yaml")
+    (tmp_path / "exits_at_import.py").write_text("import sys\nsys.exit(0)\n")
+    (tmp_path / "exp.yaml").write_text(
+        CONFIG + "plugins: [exits_at_import, laser_maze, random_walk, gng, sarsa_lambda]\n"
+    )
+    env = {**os.environ, "PYTHONPATH": str(tmp_path)}
+    for verb in ("validate", "run"):
+        result = subprocess.run(
+            [SOPTA, verb, "exp.yaml"], cwd=tmp_path, capture_output=True, text=True, env=env
+        )
+        assert result.returncode == 2, (verb, result.stderr)
+        assert "plugin 'exits_at_import'" in result.stderr and "SystemExit" in result.stderr
+    assert not (tmp_path / "runs").exists()
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
+def test_a_signal_while_a_worker_is_stopped_ends_the_run_within_seconds(
+    project: Project, sig: signal.Signals
+) -> None:
+    out = project.root / f"stopped-{sig.name}"
+    shutil.rmtree(out, ignore_errors=True)
+    main = start_cli(
+        "run", "exp.yaml", "--out", str(out), "--quiet", "runner.workers=2", cwd=project.root
+    )
+    workers = wait_for(lambda: len(pool_workers(main.pid)) == 2 and pool_workers(main.pid))
+    wait_for(lambda: (out / "experiment.json").is_file(), what="the run to start")
+    os.kill(workers[0], signal.SIGSTOP)
+    try:
+        os.kill(main.pid, sig)
+        _, err = main.communicate(timeout=15)  # the shutdown never waits for the stopped one
+    finally:
+        for pid in workers:
+            if alive(pid):
+                os.kill(pid, signal.SIGKILL)
+        if main.poll() is None:
+            os.killpg(main.pid, signal.SIGKILL)
+    assert main.returncode == 128 + sig, err
+    assert f"sopta: interrupted by {sig.name}" in err
+    assert "leaked semaphore" not in err
+    no_traceback(err)
+    assert not (out / ".lock").exists()  # released, not left behind
+    result = project.run(out, "--resume")
+    assert result.returncode == 0, result.stderr
+    assert numbers(out) == project.numbers
+
+
+BILLION_LAUGHS = "a0: &a0 [x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 9)}]\n" for i in range(1, 10)
+)
+
+
+@pytest.mark.parametrize(
+    ("make", "message"),
+    [
+        (lambda d: (d / "c.yaml").write_text(BILLION_LAUGHS), "expands to more than 200000 values"),
+        (
+            lambda d: (d / "c.yaml").write_text("a: " + "[" * 5000 + "]" * 5000 + "\n"),
+            "c.yaml:1: YAML nests deeper than 64 levels",
+        ),
+        (
+            lambda d: (d / "c.yaml").write_text(
+                "a:\n" + "".join(f"{' ' * i}b{i}:\n" for i in range(1, 200))
+            ),
+            "YAML nests deeper than 64 levels",
+        ),
+        (lambda d: (d / "c.yaml").symlink_to("/dev/zero"), "c.yaml: not a regular file"),
+        (lambda d: os.mkfifo(d / "c.yaml"), "c.yaml: not a regular file"),
+        (lambda d: (d / "c.yaml").write_bytes(b"#" * (5 << 20)), "c.yaml: larger than 4194304"),
+    ],
+)
+def test_reading_a_config_is_bounded(
+    tmp_path: Path, make: Callable[[Path], Any], message: str
+) -> None:
+    make(tmp_path)
+    started = time.monotonic()
+    result = run_cli("validate", "c.yaml", cwd=tmp_path, timeout=60)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    no_traceback(result.stderr)
+    assert time.monotonic() - started < 30
+
+
+def test_resume_repairs_entries_of_the_wrong_type(project: Project) -> None:
+    out = project.copy_results("wrong-types")
+    shutil.rmtree(_run(out, "options", 0, ""))
+    _run(out, "options", 0, "").write_text("a file where a run directory was")
+    shutil.rmtree(out / "figures")
+    (out / "figures").write_text("a file")
+    (out / "summary.json").unlink()
+    (out / "summary.json").mkdir()
+    (out / "progress.json").unlink()
+    (out / "progress.json").mkdir()
+    result = project.run(out, "--resume")
+    assert result.returncode == 0, result.stderr
+    no_traceback(result.stderr)
+    for name in ("conditions/options/run-0", "figures", "summary.json"):
+        assert f"removed {out / name} (a" in result.stderr, result.stderr
+    assert (out / "figures" / "figure4_learning_curves.png").is_file()
+    assert numbers(out) == project.numbers
+
+
+def test_bad_places_for_results_are_clear_refusals(project: Project) -> None:
+    afile = project.root / "a-file"
+    afile.write_text("x")
+    for out, message in (
+        (afile, f"{afile}: --out names a file, not a directory"),
+        (afile / "under", f"{afile / 'under'}: cannot create the results directory"),
+    ):
+        result = project.run(out)
+        assert result.returncode == 2 and message in result.stderr, result.stderr
+        no_traceback(result.stderr)
+    assert afile.read_text() == "x"
+    here = project.copy_results("cwd-overwrite")
+    result = run_cli("run", "../exp.yaml", "--out", ".", "--overwrite", "--quiet", cwd=here)
+    assert result.returncode == 2 and "cannot move aside the directory sopta is running in" in (
+        result.stderr
+    ), result.stderr
+    assert numbers(here) == project.numbers
+
+
+def test_crafted_run_files_with_recomputed_checksums_are_refused_by_name(
+    project: Project,
+) -> None:
+    out = project.copy_results("crafted-nan")
+    _edit_row(_run(out, "options", 1, "episodes.csv"), 2, lambda f: [f[0], b"nan", *f[2:]])
+    _recompute_file_digest(out, "options", 1, "episodes.csv")
+    result = run_cli("inspect", str(out), cwd=project.root)
+    assert result.returncode == 2, result.stderr
+    assert f"{_run(out, 'options', 1, 'episodes.csv')}: row 3: column 'ret' holds 'nan'" in (
+        result.stderr
+    ), result.stderr
+    no_traceback(result.stderr)
+
+    out = project.copy_results("crafted-greedy")
+    greedy = _run(out, "options", 0, "greedy.json")
+    data = json.loads(greedy.read_text())
+    greedy.write_text(json.dumps({**data, "decisions": "many", "trajectory": 5}))
+    _recompute_file_digest(out, "options", 0, "greedy.json")
+    # a run whose greedy.json has bad fields does not verify: inspect names it, plot leaves it
+    # out, and a resume redoes it
+    inspected = run_cli("inspect", str(out), "--json", cwd=project.root)
+    assert inspected.returncode == 0, inspected.stderr
+    incomplete = json.loads(inspected.stdout)["conditions"]["options"]["incomplete"]
+    assert incomplete == [{"run": 0, "problem": "greedy.json: decisions is not a count"}]
+    plotted = run_cli("plot", str(out), cwd=project.root)
+    assert plotted.returncode == 0, plotted.stderr
+    resumed = project.run(out, "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "redoing conditions/options/run-0: greedy.json: decisions is not a count" in (
+        resumed.stderr
+    )
+    assert numbers(out) == project.numbers
+
+
+def test_a_refused_resume_names_the_changed_key_and_description_alone_resumes(
+    project: Project, tmp_path: Path
+) -> None:
+    out = _moved_project(project, tmp_path)
+    changed = run_cli(
+        "run", "exp.yaml", "--out", str(out), "--resume", "agent.learner.alpha=0.2", cwd=tmp_path
+    )
+    assert changed.returncode == 2
+    assert "agent.learner.alpha: 0.1 -> 0.2" in changed.stderr, changed.stderr
+    described = run_cli(
+        "run", "exp.yaml", "--out", str(out), "--resume", "description=another text", cwd=tmp_path
+    )
+    assert described.returncode == 0, described.stderr
+    assert numbers(out) == project.numbers
+
+
+@pytest.mark.parametrize(
+    ("edit", "message"),
+    [
+        (
+            lambda text: text.replace("obstacles: []", "obstacles: [[[7, 5], [8, 5], [9, 5]]]"),
+            "obstacle 0 has zero area (its vertices lie on one line)",
+        ),
+        (
+            lambda text: text.replace("start: {x: 1.0, y: 5.0", "start: {x: 5.0, y: 0.6"),
+            "lies within goal_radius (0.5 m) of the goal (5, 0.5)",
+        ),
+    ],
+)
+def test_a_degenerate_map_is_refused_for_what_it_is(
+    tmp_path: Path, edit: Callable[[str], str], message: str
+) -> None:
+    (tmp_path / "t.yaml").write_text(edit(TMAZE.read_text()))
+    (tmp_path / "exp.yaml").write_text(CONFIG)
+    result = run_cli("validate", "exp.yaml", cwd=tmp_path)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert "self-intersection" not in result.stderr

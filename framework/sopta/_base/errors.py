@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-__all__ = ["ConfigError", "ConfigFieldError", "PluginError", "SoptaError"]
+__all__ = ["ConfigError", "ConfigFieldError", "PluginError", "SoptaError", "Terminated"]
 
 
 class SoptaError(Exception):
@@ -31,3 +31,13 @@ class ConfigFieldError(ConfigError):
 
 class PluginError(SoptaError):
     """A plugin is missing, broken, or clashes with another."""
+
+
+class Terminated(KeyboardInterrupt):
+    """A run stopped by a signal (SIGTERM, SIGHUP) the way Ctrl-C stops it: the runner ends
+    its workers, the store keeps what was committed. The command line exits ``128 + signum``
+    (143 for SIGTERM, 129 for SIGHUP), as a process killed by the signal would."""
+
+    def __init__(self, signum: int) -> None:
+        super().__init__(f"terminated by signal {signum}")
+        self.signum = signum

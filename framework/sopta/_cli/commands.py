@@ -19,6 +19,7 @@ from .._experiment.driver import run_experiment
 from .._experiment.results_figures import draw_figures
 from .._experiment.store import ResultsStore, read_json
 from .._experiment.summary import format_summary
+from .._experiment.summary_check import check_summary
 
 __all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli"]
 
@@ -96,9 +97,7 @@ def plot_cli(target: Sequence[str], out: Path | None) -> int:
         return _plot_features(get_registry(), Path(target[1]), out)
     for item in target:
         store = ResultsStore(Path(item))
-        if not store.is_experiment():
-            raise SoptaError(f"{item}: not a sopta results directory (no experiment.json)")
-        plugins = read_json(store.experiment_file)["config"].get("plugins")
+        plugins = store.read_experiment()["config"].get("plugins")
         for path in draw_figures(store, get_registry(plugins)):
             print(path)
     return 0
@@ -150,7 +149,7 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
         summary_file = directory / "summary.json"
         if not summary_file.is_file():
             raise SoptaError(f"{directory}: no summary.json (run not finished?)")
-        summary = read_json(summary_file)
+        summary = check_summary(summary_file, read_json(summary_file))
         for name, cond in summary["conditions"].items():
             label = name if len(dirs) == 1 else f"{summary['experiment']}/{name}"
             finals[label] = np.array(cond["final_returns"])

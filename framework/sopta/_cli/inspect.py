@@ -27,11 +27,9 @@ def inspect_store(
     store: ResultsStore, registry: Registry, *, block: int = 100, min_count: int = 5
 ) -> dict[str, Any]:
     """The diagnostics of every complete run of ``store``, per condition, with pooled values."""
-    if not store.is_experiment():
-        raise SoptaError(f"{store.root}: not a sopta results directory (no experiment.json)")
     if block < 1:
         raise SoptaError(f"inspect: --block must be at least 1, got {block}")
-    meta = read_json(store.experiment_file)
+    meta = store.read_experiment()
     config = meta["config"]
     out: dict[str, Any] = {"experiment": meta["experiment"], "block": block, "conditions": {}}
     for condition in config["conditions_resolved"]:
@@ -66,9 +64,8 @@ def _inspect_run(
         "greedy": None,
         "options": None,
     }
-    greedy_file = store.run_dir(condition, run) / "greedy.json"
-    if greedy_file.is_file():
-        greedy = read_json(greedy_file)
+    greedy = store.read_greedy(condition, run)
+    if greedy is not None:
         loop = None
         if not greedy.get("reached_goal") and greedy.get("winners") is not None:
             found = greedy_loop(greedy["winners"], greedy["options"], greedy["option_starts"])
@@ -157,9 +154,7 @@ def _feature_reports(store: ResultsStore) -> list[dict[str, Any]]:
 # -- the command -----------------------------------------------------------------------------
 def inspect_cli(directory: Path, *, as_json: bool = False, block: int = 100) -> int:
     store = ResultsStore(directory)
-    plugins = (
-        read_json(store.experiment_file)["config"].get("plugins") if store.is_experiment() else None
-    )
+    plugins = store.read_experiment()["config"].get("plugins")
     report = inspect_store(store, get_registry(plugins), block=block)
     if as_json:
         print(json.dumps(report, indent=2))

@@ -199,9 +199,19 @@ def main(argv: Sequence[str] | None = None) -> int:
     except SoptaError as exc:
         print(f"sopta: error: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("sopta: interrupted", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        import signal
+
+        signum = int(getattr(exc, "signum", signal.SIGINT))  # Terminated: SIGTERM, SIGHUP
+        by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
+        print(f"sopta: interrupted{by}", file=sys.stderr)
+        return 128 + signum  # as if killed by the signal: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
+    except OSError as exc:
+        # the file system refused (read-only, full, permissions, a file where a directory
+        # must be): a bad request about a place, not a bug in sopta
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"sopta: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
     except Exception as exc:
         if os.environ.get("SOPTA_DEBUG"):
             raise

@@ -20,7 +20,8 @@ from .._config.models import build_models
 from .._config.registry import get_registry
 from .._experiment.assembly import build_world
 from .._experiment.jobs import load_causal_map
-from .._experiment.store import ResultsStore, finite_json, read_json
+from .._experiment.recorded import recorded_experiment
+from .._experiment.store import ResultsStore, finite_json
 from .._runtime.causal_map import CausalMap
 from .._runtime.options import option_names
 
@@ -68,14 +69,11 @@ def map_cli(
     as_json: bool = False,
 ) -> int:
     store = ResultsStore(directory)
-    if not store.is_experiment():
-        raise SoptaError(f"{directory}: not a sopta results directory (no experiment.json)")
-    meta = read_json(store.experiment_file)
+    meta, config_dir = recorded_experiment(store, "sopta map")
     registry = get_registry(meta["config"].get("plugins"))
     resolved = meta["config"]["conditions_resolved"]
     chosen = conditions_with_options(resolved, condition, directory)
     models = build_models(registry)
-    config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
     report: dict[str, Any] = {"experiment": meta["experiment"], "run": run, "conditions": {}}
     for name in chosen:
         agent = resolved[name]
@@ -88,8 +86,8 @@ def map_cli(
         world = build_world(models.agent.model_validate(agent), registry, config_dir)
         laws = [law["type"] for law in agent["actions"].get("laws", [])]
         names = option_names(world.action_names, laws) if laws else list(world.action_names)
-        greedy_file = store.run_dir(name, run) / "greedy.json"
-        route = read_json(greedy_file).get("winners") if greedy_file.is_file() else None
+        greedy = store.read_greedy(name, run)
+        route = greedy.get("winners") if greedy is not None else None
         target = (
             out
             if out is not None and len(chosen) == 1

@@ -21,7 +21,8 @@ from .._config.models import build_models
 from .._config.registry import Registry, get_registry
 from .._experiment.assembly import build_options, build_world, seeds_for
 from .._experiment.jobs import feature_hash, load_causal_map, load_features, load_fitted_laws
-from .._experiment.store import ResultsStore, finite_json, read_json
+from .._experiment.recorded import recorded_experiment
+from .._experiment.store import ResultsStore, finite_json
 from .._runtime.options import OptionContext, RepeatLimit, SelfLoopBlocker
 from .map import conditions_with_options
 
@@ -43,7 +44,7 @@ def plan_run(
     seed: int,
 ) -> dict[str, Any]:
     """One planned episode of run ``run`` of ``condition`` to ``goal``."""
-    meta = read_json(store.experiment_file)
+    meta = store.read_experiment()
     agent = dict(meta["config"]["conditions_resolved"][condition])
     world_section = {**agent["world"], "goal": {"x": float(goal[0]), "y": float(goal[1])}}
     agent = {**agent, "world": world_section}
@@ -51,6 +52,13 @@ def plan_run(
     result = store.read_result(condition, run)
     feature_set = int(result.get("feature_set", run))
     fhash = feature_hash(meta["config"]["conditions_resolved"][condition])
+    problem = store.features_problem(fhash, feature_set)
+    if problem is not None or not store.features_done(fhash, feature_set):
+        raise SoptaError(
+            f"{store.root / 'features' / fhash}: feature set {feature_set} of run {run} of "
+            f"{condition!r} does not verify ({problem or 'missing'}); sopta run --resume "
+            "redoes it"
+        )
     features = load_features(registry, agent_config, store.feature_file(fhash, feature_set))
     causal_map = load_causal_map(registry, store.run_dir(condition, run) / "causal_map.npz")
     seeds = seeds_for(seed, run)
@@ -111,13 +119,10 @@ def plan_store(
     condition: str | None = None,
     registry: Registry | None = None,
 ) -> dict[str, Any]:
-    if not store.is_experiment():
-        raise SoptaError(f"{store.root}: not a sopta results directory (no experiment.json)")
-    meta = read_json(store.experiment_file)
+    meta, config_dir = recorded_experiment(store, "sopta plan")
     registry = registry or get_registry(meta["config"].get("plugins"))
     resolved = meta["config"]["conditions_resolved"]
     chosen = conditions_with_options(resolved, condition, store.root)
-    config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
     report: dict[str, Any] = {
         "experiment": meta["experiment"],
         "goal": [float(goal[0]), float(goal[1])],

@@ -19,7 +19,8 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .._base.errors import SoptaError
+from .._base.errors import SoptaError, Terminated
+from .._base.state_io import atomic_write_bytes
 from .._base.version import __version__
 from .._config.models import ResolvedExperiment, config_hash, dump_yaml
 from .._config.registry import Registry
@@ -36,7 +37,7 @@ from .jobs import (
 from .preflight import check_experiment, input_digests
 from .progress import Progress
 from .results_figures import draw_figures
-from .store import ResultsStore, read_json, write_json
+from .store import NOT_IDENTITY, ResultsStore, read_json, write_json
 from .summary import summarize_store
 
 __all__ = ["run_experiment"]
@@ -59,20 +60,23 @@ def _note(message: str) -> None:
 
 @contextlib.contextmanager
 def _terminate_as_interrupt() -> Iterator[None]:
-    """SIGTERM (``kill``, a batch system's time limit) stops the run like Ctrl-C: the runner
-    terminates its workers instead of the process vanishing and leaving them running."""
+    """SIGTERM (``kill``, a batch system's time limit) and SIGHUP (the terminal closed) stop
+    the run like Ctrl-C: the runner terminates its workers and the lock is released, instead
+    of the process vanishing and leaving them (and half-written files) behind."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def interrupt(signum: int, frame: object) -> None:
-        raise KeyboardInterrupt("terminated")
+        raise Terminated(signum)
 
-    previous = signal.signal(signal.SIGTERM, interrupt)
+    signals = [signal.SIGTERM, *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else [])]
+    previous = {sig: signal.signal(sig, interrupt) for sig in signals}
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _previous_wall(out: Path) -> float:
@@ -103,14 +107,17 @@ def run_experiment(
     check_experiment(experiment)  # bad values are refused before the directory is touched
     resolved = experiment.resolved_dict()
     inputs = input_digests(experiment)
-    # the runner does not change any result, so it is not part of the identity of the work
-    identity = {k: v for k, v in resolved.items() if k != "runner"}
+    # the runner and the free-text description change no result: they are not part of the
+    # identity of the work (a resume after editing them goes on)
+    identity = {k: v for k, v in resolved.items() if k not in NOT_IDENTITY}
     input_shas = {name: entry["sha256"] for name, entry in inputs.items()}
     meta = {
         "experiment": experiment.name,
         "sopta_version": __version__,
         "config_hash": config_hash({"config": identity, "inputs": input_shas}),
         "config_file": str(experiment.path) if experiment.path else None,
+        # where relative input paths resolve: plan, plot and map rebuild the world from here
+        "config_dir": str(experiment.config_dir.resolve()),
         "plugins": _plugin_versions(registry),
         "inputs": inputs,
         "config": resolved,
@@ -150,7 +157,7 @@ def _run_locked(
         for path in store.clean_leftovers():
             if not path.name.endswith(".tmp"):
                 _note(f"discarded {path.relative_to(out)} (left by an interrupted run)")
-    (out / "config.yaml").write_text(dump_yaml(resolved), encoding="utf-8")
+    atomic_write_bytes(out / "config.yaml", dump_yaml(resolved).encode())  # replaces a link
     plugins = list(config.plugins) if config.plugins is not None else None
     config_dir = str(experiment.config_dir.resolve())
     agents = {name: agent.model_dump(mode="json") for name, agent in experiment.conditions.items()}

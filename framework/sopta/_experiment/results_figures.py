@@ -13,17 +13,20 @@ from .._config.registry import Registry
 from .._runtime.interfaces import World
 from .assembly import build_world
 from .jobs import feature_hash, load_features
-from .store import ResultsStore, read_json
+from .recorded import recorded_experiment
+from .store import ResultsStore
 
 __all__ = ["draw_figures"]
 
 
-def _returns_matrix(store: ResultsStore, condition: str) -> np.ndarray:
-    runs = sorted(
-        int(p.name.split("-")[1])
-        for p in (store.root / "conditions" / condition).glob("run-*")
-        if store.run_done(condition, int(p.name.split("-")[1]))
-    )
+def _verified_runs(store: ResultsStore, condition: str, runs: int) -> list[int]:
+    """The runs of a condition that verify, among those the experiment has: a copied
+    ``run-1-backup`` (or any other directory) is no run of it."""
+    return [run for run in range(runs) if store.run_done(condition, run)]
+
+
+def _returns_matrix(store: ResultsStore, condition: str, n_runs: int) -> np.ndarray:
+    runs = _verified_runs(store, condition, n_runs)
     rows = [store.read_episodes(condition, run)["ret"] for run in runs]
     if not rows:
         raise SoptaError(f"{store.root}: condition {condition!r} has no complete run")
@@ -35,26 +38,26 @@ def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
     """Figures 3, 4 and 5 into DIR/figures, from the store alone; returns the files written."""
     from .._analysis.figures import plot_learning_curves, plot_prototypes
 
-    meta = read_json(store.experiment_file)
+    meta, config_dir = recorded_experiment(store, "sopta plot")
+    n_runs = int(meta["config"]["runs"])
     figures = store.root / "figures"
     figures.mkdir(exist_ok=True)
     written: list[Path] = []
     conditions = [
         c for c in meta["config"]["conditions_resolved"] if (store.root / "conditions" / c).is_dir()
     ]
-    curves = {c: _returns_matrix(store, c) for c in conditions}
+    curves = {c: _returns_matrix(store, c, n_runs) for c in conditions}
     path = figures / "figure4_learning_curves.png"
     plot_learning_curves(curves, path, title=f"{meta['experiment']}: return per episode")
     written.append(path)
     models = build_models(registry)
-    config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
     drawn_features: set[str] = set()
     for condition in conditions:
         agent_dict = meta["config"]["conditions_resolved"][condition]
         agent_config = models.agent.model_validate(agent_dict)
         world = build_world(agent_config, registry, config_dir)
         fhash = feature_hash(agent_dict)
-        if fhash not in drawn_features and store.feature_file(fhash, 0).is_file():
+        if fhash not in drawn_features and store.features_done(fhash, 0):
             drawn_features.add(fhash)
             features = load_features(registry, agent_config, store.feature_file(fhash, 0))
             suffix = (
@@ -78,9 +81,9 @@ def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
                 title=f"{features.n_units} learned prototypes (run 0)",
             )
             written.append(path)
-        greedy_file = _greedy_to_draw(store, condition)
+        greedy_file = _greedy_to_draw(store, condition, n_runs)
         if greedy_file is not None:
-            greedy = read_json(greedy_file)
+            greedy = _greedy_of(store, greedy_file)
             run_label = greedy_file.parent.name
             trajectory = np.array(greedy["trajectory"])
             markers = np.array(greedy["option_starts"])
@@ -119,7 +122,7 @@ def _draw_option_graph(
     map_file = greedy_file.parent / "causal_map.npz"
     if agent_dict["actions"]["type"] == "primitive" or not map_file.is_file():
         return None
-    greedy = read_json(greedy_file)
+    greedy = _greedy_of(store, greedy_file)
     causal_map = load_causal_map(registry, map_file)
     names = sorted(set(greedy.get("options") or []), key=(greedy.get("options") or []).index)
     option_names = _option_names(world, agent_dict, names)
@@ -147,17 +150,27 @@ def _option_names(world: World, agent_dict: dict[str, Any], seen: list[str]) -> 
     return option_names(world.action_names, laws) if laws else list(world.action_names)
 
 
-def _greedy_to_draw(store: ResultsStore, condition: str) -> Path | None:
+def _greedy_of(store: ResultsStore, greedy_file: Path) -> dict[str, Any]:
+    run_dir = greedy_file.parent
+    greedy = store.read_greedy(run_dir.parent.name, int(run_dir.name.split("-")[1]))
+    assert greedy is not None  # only verified runs with a greedy.json get here
+    return greedy
+
+
+def _greedy_to_draw(store: ResultsStore, condition: str, n_runs: int) -> Path | None:
     """Figure 5 shows a greedy episode that reached the goal, as the paper does: among the runs
     whose greedy episode reached it, the one with the median number of decisions (the figure
     summary.json reports; lower index on ties). Run 0's episode when none did. The title
     names the run."""
-    files = sorted(
-        (store.root / "conditions" / condition).glob("run-*/greedy.json"),
-        key=lambda p: int(p.parent.name.split("-")[1]),
-    )
-    reached = [(read_json(p)["decisions"], i, p) for i, p in enumerate(files)]
-    reached = [item for item in reached if read_json(item[2]).get("reached_goal")]
+    greedy = {
+        run: store.read_greedy(condition, run) for run in _verified_runs(store, condition, n_runs)
+    }
+    files = [store.run_dir(condition, run) / "greedy.json" for run, g in greedy.items() if g]
+    reached = [
+        (g["decisions"], run, store.run_dir(condition, run) / "greedy.json")
+        for run, g in greedy.items()
+        if g is not None and g["reached_goal"]
+    ]
     if reached:
         reached.sort()
         return reached[(len(reached) - 1) // 2][2]

@@ -59,12 +59,16 @@ from .._base.state_io import atomic_write_bytes
 
 __all__ = [
     "EPISODE_FIELDS",
+    "NOT_IDENTITY",
     "DirectoryLock",
     "EpisodeLog",
     "ResultsStore",
+    "config_changes",
     "file_sha256",
     "finite_json",
+    "is_sealed",
     "read_json",
+    "sealed",
     "write_json",
 ]
 
@@ -151,7 +155,7 @@ class DirectoryLock:
     def acquire(self) -> None:
         self.root.mkdir(parents=True, exist_ok=True)
         while True:
-            fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+            fd = self._open_lock_file()
             try:
                 _lock_exclusive(fd)
             except (BlockingIOError, PermissionError):
@@ -178,6 +182,28 @@ class DirectoryLock:
         os.ftruncate(fd, 0)
         os.write(fd, json.dumps(record).encode())
         self._fd = fd
+
+    def _open_lock_file(self) -> int:
+        """Open (or create) the lock file itself, never what a link in its place points to: a
+        link named ``.lock`` is not sopta's, so it is removed (the link, not its target)."""
+        flags = os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0)
+        for _ in range(3):
+            if self.path.is_symlink():
+                self.path.unlink()
+                print(
+                    f"sopta: removed the link {self.path} (sopta never writes through a link "
+                    "inside a results directory)",
+                    file=sys.stderr,
+                )
+            try:
+                return os.open(self.path, flags, 0o644)
+            except OSError as exc:
+                if not self.path.is_symlink():  # a link created in between: remove it again
+                    raise SoptaError(
+                        f"{self.path}: cannot open the results directory's lock file "
+                        f"({exc.strerror}); remove it if it is not a file"
+                    ) from None
+        raise SoptaError(f"{self.path}: a link keeps reappearing in place of the lock file")
 
     @staticmethod
     def _holder(fd: int) -> str:
@@ -223,7 +249,18 @@ class ResultsStore:
         return self.root / "summary.json"
 
     def is_experiment(self) -> bool:
-        return self.experiment_file.is_file()
+        return self.experiment_file.is_file() and not self.experiment_file.is_symlink()
+
+    def read_experiment(self) -> dict[str, Any]:
+        """experiment.json, checked: a JSON object with every field the commands read (a
+        file that parses but lacks them is as damaged as one that does not parse)."""
+        if not self.is_experiment():
+            raise SoptaError(f"{self.root}: not a sopta results directory (no experiment.json)")
+        meta = read_json(self.experiment_file)
+        problem = _experiment_problem(meta)
+        if problem is not None:
+            raise SoptaError(f"{self.experiment_file}: damaged: {problem}")
+        return dict(meta)
 
     def _entries(self) -> list[Path]:
         if not self.root.is_dir():
@@ -239,7 +276,15 @@ class ResultsStore:
         holds a different experiment, naming the input file that changed. ``overwrite``
         moves the old contents aside (never deletes them). The lock is held until
         :meth:`close`."""
-        self.lock.acquire()
+        if os.path.lexists(self.root) and not self.root.is_dir():
+            raise SoptaError(f"{self.root}: --out names a file, not a directory")
+        self._refuse_nesting()
+        try:
+            self.lock.acquire()
+        except OSError as exc:
+            raise SoptaError(
+                f"{self.root}: cannot create the results directory: {_why(exc)}"
+            ) from None
         try:
             return self._open_locked(meta, resume=resume, overwrite=overwrite)
         except BaseException:
@@ -260,9 +305,7 @@ class ResultsStore:
                 "aside"
             )
         try:
-            existing = read_json(self.experiment_file)
-            if not isinstance(existing, dict):
-                raise SoptaError(f"{self.experiment_file}: not a JSON object")
+            existing = self.read_experiment()
         except SoptaError as exc:
             if resume and self._stamped_by(meta["config_hash"]):
                 write_json(self.experiment_file, meta)
@@ -271,6 +314,7 @@ class ResultsStore:
                     f"{self.root} was committed by this experiment",
                     file=sys.stderr,
                 )
+                self._repair()
                 return True
             raise SoptaError(
                 f"{exc}: experiment.json identifies the experiment, and not every result in "
@@ -279,15 +323,57 @@ class ResultsStore:
             ) from None
         if not resume:
             raise SoptaError(self._occupied_message(existing, meta))
-        _check_same_experiment(self.root, existing, meta)
+        self.identity = _check_same_experiment(self.root, existing, meta)
+        self._repair()
+        # the same experiment, perhaps from a config that moved with its inputs: record where
+        # its inputs are now (plan, plot and map rebuild the world from there)
+        write_json(self.experiment_file, {**meta, "config_hash": self.identity})
         return True
+
+    def _refuse_nesting(self) -> None:
+        """A results directory is never inside another one: the outer one's resume would take
+        the inner one's live files for leftovers, and its --overwrite would move them."""
+        here = self.root.resolve()
+        for parent in here.parents:
+            if (parent / "experiment.json").is_file():
+                raise SoptaError(
+                    f"{self.root} is inside the results directory {parent}: a results "
+                    "directory cannot hold another one; choose an --out outside it"
+                )
+
+    def _repair(self) -> None:
+        """Before a resume writes anything: remove every link inside the directory (the
+        link, never its target: sopta does not write through links) and every entry of the
+        layout that has the wrong type (a run directory that is a file, a summary.json that
+        is a directory), naming each; what they stood for is then redone or rewritten."""
+        for path, why in self._misplaced():
+            _remove(path)
+            print(f"sopta: removed {path} ({why})", file=sys.stderr)
+            self._verified.clear()
+
+    def _misplaced(self) -> list[tuple[Path, str]]:
+        found: list[tuple[Path, str]] = []
+        for directory, dirs, files in os.walk(self.root):
+            base = Path(directory)
+            for name in sorted([*dirs, *files]):
+                path = base / name
+                if path.is_symlink():
+                    found.append((path, "a link inside a results directory"))
+                    continue
+                expected = _expected_type(path.relative_to(self.root))
+                if expected == "file" and not path.is_file():
+                    found.append((path, "a directory where the results have a file"))
+                elif expected == "dir" and not path.is_dir():
+                    found.append((path, "a file where the results have a directory"))
+            dirs[:] = [d for d in dirs if not (base / d).is_symlink() and (base / d).is_dir()]
+        return found
 
     def _stamped_by(self, identity: str) -> bool:
         """Whether every committed result and feature report in the directory carries
         ``identity`` (so the directory provably holds that experiment)."""
         stamped = [
             *self.root.glob("conditions/*/run-*/result.json"),
-            *self.root.glob("features/*/run-*.json"),
+            *self.root.glob("features/*/set-*.json"),
         ]
         for path in stamped:
             try:
@@ -319,14 +405,36 @@ class ResultsStore:
     def _move_aside(self) -> None:
         """Rename DIR to a sibling DIR.replaced-<time> and start an empty DIR, keeping the lock
         (a process that starts in between finds DIR gone or locked, never half-moved)."""
+        here = self.root.resolve()
+        if Path.cwd().resolve() == here or here in Path.cwd().resolve().parents:
+            raise SoptaError(
+                f"--overwrite {self.root}: cannot move aside the directory sopta is running in; "
+                "run from outside it, or choose another --out"
+            )
+        inner = next(
+            (p.parent for p in sorted(self.root.rglob("experiment.json")) if p.parent != self.root),
+            None,
+        )
+        if inner is not None:
+            raise SoptaError(
+                f"--overwrite {self.root}: it holds another results directory ({inner}); move "
+                "that one out first, or choose another --out"
+            )
         stamp = time.strftime("%Y%m%d-%H%M%S")
-        aside = self.root.with_name(f"{self.root.name}.replaced-{stamp}")
+        aside = here.with_name(f"{here.name}.replaced-{stamp}")
         n = 1
         while aside.exists():
-            aside = self.root.with_name(f"{self.root.name}.replaced-{stamp}-{n}")
+            aside = here.with_name(f"{here.name}.replaced-{stamp}-{n}")
             n += 1
         old_lock = self.lock
-        os.replace(self.root, aside)
+        try:
+            os.replace(self.root, aside)
+        except OSError as exc:
+            raise SoptaError(
+                f"--overwrite {self.root}: cannot move it aside to {aside} ({_why(exc)}; a "
+                "mount point or a read-only parent cannot be renamed): empty it yourself, or "
+                "choose another --out"
+            ) from None
         self.lock = DirectoryLock(self.root)
         try:
             self.lock.acquire()
@@ -358,8 +466,11 @@ class ResultsStore:
         removed: list[Path] = []
         if not self.root.is_dir():
             return removed
-        for path in sorted(self.root.rglob(".*")):
-            if path.name == _LOCK_NAME and path.parent == self.root:
+        # only where this store's writers leave them: never inside a directory it does not
+        # know (another results directory, a user's backup copy)
+        places = [".*", "features/*/.*", "conditions/*/.*", "conditions/*/run-*/.*", "figures/.*"]
+        for path in sorted({p for pattern in places for p in self.root.glob(pattern)}):
+            if (path.name == _LOCK_NAME and path.parent == self.root) or path.is_symlink():
                 continue
             if path.is_dir() and path.name.startswith(".run-"):
                 shutil.rmtree(path, ignore_errors=True)
@@ -482,22 +593,20 @@ class ResultsStore:
     def begin_run(self, condition: str, run: int, attempt: str) -> Path:
         """A fresh attempt directory for a task job."""
         directory = self.attempt_dir(condition, run, attempt)
-        if directory.exists():
-            shutil.rmtree(directory)
+        _remove(directory)
         directory.mkdir(parents=True)
         return directory
 
     def reset_run(self, condition: str, run: int) -> Path:
         """Discard a run (committed or not) and return its fresh, empty directory."""
         directory = self.run_dir(condition, run)
-        if directory.exists():
-            shutil.rmtree(directory)
+        _remove(directory)
         directory.mkdir(parents=True)
         self._verified.pop((condition, run), None)
         return directory
 
     def discard_run(self, condition: str, run: int) -> None:
-        shutil.rmtree(self.run_dir(condition, run), ignore_errors=True)
+        _remove(self.run_dir(condition, run))
         self._verified.pop((condition, run), None)
 
     def commit_run(self, condition: str, run: int, attempt: str, result: dict[str, Any]) -> None:
@@ -510,10 +619,9 @@ class ResultsStore:
                 f"{staged}: run {run} of condition {condition!r} is not what its job wrote: "
                 f"{problem}"
             )
-        write_json(staged / "result.json", {**result, "experiment_hash": self.identity})
+        write_json(staged / "result.json", sealed({**result, "experiment_hash": self.identity}))
         final = self.run_dir(condition, run)
-        if final.exists():
-            shutil.rmtree(final)
+        _remove(final)
         os.replace(staged, final)
         self._verified.pop((condition, run), None)
         self.commits += 1
@@ -543,8 +651,10 @@ class ResultsStore:
                 problem = "result.json is corrupted"
             elif self.identity is not None and result.get("experiment_hash") != self.identity:
                 problem = "result.json was committed by another experiment"
+            elif not is_sealed(result):
+                problem = "result.json does not match its own sha256 (edited or damaged)"
             else:
-                problem = _files_problem(directory, result)
+                problem = _files_problem(directory, result) or _greedy_problem(directory, result)
         if stamp is not None:
             self._verified[(condition, run)] = (stamp, problem)
         return problem
@@ -588,15 +698,33 @@ class ResultsStore:
             path = self.live_episodes_file(condition, run)
         text = path.read_text(encoding="utf-8") if path is not None and path.is_file() else ""
         rows = _parse_rows(text, strict=complete_only, where=str(path))
-        return _columns(rows)
+        if not complete_only:
+            rows = [r for r in rows if all(_valid_cell(k, r[k]) for k in EPISODE_FIELDS)]
+        return _columns(rows, str(path))
 
     def conditions(self) -> list[str]:
         base = self.root / "conditions"
         return sorted(p.name for p in base.iterdir() if p.is_dir()) if base.is_dir() else []
 
+    def read_greedy(self, condition: str, run: int) -> dict[str, Any] | None:
+        """The greedy episode of a verified run (None when the run has none), its fields
+        checked (their types and the lengths of its per-decision lists)."""
+        problem = self.run_problem(condition, run)
+        if problem is not None:
+            raise SoptaError(f"{self.run_dir(condition, run)}: run is not complete: {problem}")
+        path = self.run_dir(condition, run) / "greedy.json"
+        if not path.is_file():
+            return None
+        greedy = read_json(path)
+        problem = _greedy_fields_problem(greedy)
+        if problem is not None:
+            raise SoptaError(f"{path}: {problem}")
+        return dict(greedy)
 
-def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str, Any]) -> None:
-    """Refuse to resume into a directory of another experiment, naming a changed input file."""
+
+def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str, Any]) -> str:
+    """Refuse to resume into a directory of another experiment, naming a changed input file
+    or the config keys that changed; return the identity the results there carry."""
     old_inputs = existing.get("inputs") or {}
     new_inputs = meta.get("inputs") or {}
     for name in sorted(set(old_inputs) | set(new_inputs)):
@@ -618,12 +746,206 @@ def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str,
                 "were made from its old content. Restore the file, or choose another --out"
             )
     if existing.get("config_hash") != meta["config_hash"]:
-        raise SoptaError(
-            f"{root}: cannot resume: it holds experiment "
-            f"{existing.get('experiment')!r} with another config (hash "
-            f"{existing.get('config_hash')} != {meta['config_hash']}); "
-            "choose another --out"
+        changes = config_changes(existing.get("config") or {}, meta.get("config") or {})
+        if not changes:
+            # the same config, hashed by an older sopta (free text such as description: was
+            # part of the hash then): the results there carry the recorded hash
+            return str(existing["config_hash"])
+        shown = "; ".join(changes[:5]) + (
+            f"; and {len(changes) - 5} more" if len(changes) > 5 else ""
         )
+        raise SoptaError(
+            f"{root}: cannot resume: it holds experiment {existing.get('experiment')!r} made "
+            f"with another config: {shown}. Undo the change to finish it, or run the new "
+            "config with another --out"
+        )
+    return str(meta["config_hash"])
+
+
+#: config keys that change no result: a resume never refuses over them (and they are not part
+#: of the config hash)
+NOT_IDENTITY = ("runner", "description")
+
+
+def config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
+    """``key: old -> new`` for every dotted key whose value differs between two resolved
+    configs, leaving out the keys that change no result (NOT_IDENTITY) and, when the
+    experiment's own keys explain the change, the derived ``conditions_resolved``."""
+    flat_old, flat_new = _flatten(old), _flatten(new)
+    changed = [
+        key
+        for key in sorted(set(flat_old) | set(flat_new))
+        if key.split(".")[0] not in NOT_IDENTITY
+        and flat_old.get(key, _ABSENT) != flat_new.get(key, _ABSENT)
+    ]
+    direct = [key for key in changed if not key.startswith("conditions_resolved.")]
+    return [
+        f"{key}: {_shown(flat_old.get(key, _ABSENT))} -> {_shown(flat_new.get(key, _ABSENT))}"
+        for key in (direct or changed)
+    ]
+
+
+_ABSENT = object()
+
+
+def _shown(value: Any) -> str:
+    text = "(not set)" if value is _ABSENT else json.dumps(value)
+    return text if len(text) <= 60 else text[:57] + "..."
+
+
+def _flatten(data: Any, prefix: str = "") -> dict[str, Any]:
+    if isinstance(data, dict) and data:
+        flat: dict[str, Any] = {}
+        for key, value in data.items():
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        return flat
+    return {prefix[:-1]: data}
+
+
+def _why(exc: OSError) -> str:
+    return exc.strerror or type(exc).__name__
+
+
+def _remove(path: Path) -> None:
+    """Remove whatever ``path`` is -- a link (never its target), a file or a directory."""
+    if path.is_symlink() or path.is_file():
+        path.unlink()
+    elif path.is_dir():
+        shutil.rmtree(path)
+    elif os.path.lexists(path):  # a FIFO, a socket
+        path.unlink()
+
+
+def _expected_type(relative: Path) -> str | None:
+    """ "file" or "dir" for the entries of the layout (module docstring), None for others."""
+    parts = relative.parts
+    top = parts[0]
+    if len(parts) == 1:
+        if top in ("experiment.json", "config.yaml", "summary.json", "progress.json"):
+            return "file"
+        return "dir" if top in ("features", "conditions", "figures") else None
+    if top == "features":
+        return "dir" if len(parts) == 2 else "file" if len(parts) == 3 else None
+    if top == "figures":
+        return "file" if len(parts) == 2 else None
+    if top == "conditions":
+        if len(parts) == 2:
+            return "dir"
+        if not (parts[2].startswith("run-") and parts[2][4:].isdigit()):
+            return None
+        return "dir" if len(parts) == 3 else "file" if len(parts) == 4 else None
+    return None
+
+
+#: the key under which result.json records the sha256 of its own content
+_SEAL = "record_sha256"
+
+
+def _content_sha256(record: dict[str, Any]) -> str:
+    body = {key: value for key, value in record.items() if key != _SEAL}
+    text = json.dumps(finite_json(body), sort_keys=True, allow_nan=False)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def sealed(record: dict[str, Any]) -> dict[str, Any]:
+    """``record`` with the sha256 of its own content: a record that is edited afterwards (a
+    number in result.json, whose own file no other digest covers) no longer verifies."""
+    return {**record, _SEAL: _content_sha256(record)}
+
+
+def is_sealed(record: dict[str, Any]) -> bool:
+    return record.get(_SEAL) == _content_sha256(record)
+
+
+def _is_count(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value >= 0
+
+
+def _is_number(value: Any) -> bool:
+    return (
+        isinstance(value, (int, float)) and not isinstance(value, bool) and bool(np.isfinite(value))
+    )
+
+
+def _greedy_fields_problem(greedy: Any) -> str | None:
+    """What is wrong with a greedy.json's fields (None: nothing)."""
+    if not isinstance(greedy, dict):
+        return "not a JSON object"
+    if not isinstance(greedy.get("reached_goal"), bool):
+        return "reached_goal is not true or false"
+    for name in ("decisions", "steps", "collisions"):
+        if name in greedy and not _is_count(greedy[name]):
+            return f"{name} is not a count"
+    if not _is_count(greedy.get("decisions")) or not _is_count(greedy.get("steps")):
+        return "decisions or steps is missing"
+    if not _is_number(greedy.get("ret")):
+        return "ret is not a finite number"
+    for name in ("trajectory", "option_starts"):  # poses (x, y[, theta])
+        poses = greedy.get(name, [])
+        if not isinstance(poses, list) or not all(
+            isinstance(p, list) and len(p) >= 2 and all(_is_number(v) for v in p) for p in poses
+        ):
+            return f"{name} is not a list of poses"
+    for name in ("options", "winners"):
+        value = greedy.get(name)
+        if value is not None and not isinstance(value, list):
+            return f"{name} is not a list"
+    if not all(isinstance(o, str) for o in greedy.get("options") or []):
+        return "options is not a list of option names"
+    if not all(_is_count(w) for w in greedy.get("winners") or []):
+        return "winners is not a list of state indices"
+    return None
+
+
+def _greedy_problem(directory: Path, result: dict[str, Any]) -> str | None:
+    """The greedy block of result.json must be the greedy.json of the run (which its sha256
+    covers), field by field."""
+    block = result.get("greedy")
+    if block is None:
+        return None
+    if not isinstance(block, dict) or "greedy.json" not in result["files"]:
+        return "result.json's greedy block has no greedy.json behind it"
+    try:
+        greedy = read_json(directory / "greedy.json")
+    except SoptaError:
+        return "greedy.json is corrupted"
+    problem = _greedy_fields_problem(greedy)
+    if problem is not None:
+        return f"greedy.json: {problem}"
+    for key, value in block.items():
+        if greedy.get(key) != value:
+            return (
+                f"result.json's greedy {key} ({value!r}) is not greedy.json's ({greedy.get(key)!r})"
+            )
+    return None
+
+
+def _experiment_problem(meta: Any) -> str | None:
+    """What experiment.json lacks of what the commands read (None: nothing)."""
+    if not isinstance(meta, dict):
+        return "not a JSON object"
+    for name in ("experiment", "config_hash"):
+        if not isinstance(meta.get(name), str):
+            return f"no {name!r} (a string)"
+    if not isinstance(meta.get("inputs", {}), dict):
+        return "'inputs' is not an object"
+    config = meta.get("config")
+    if not isinstance(config, dict):
+        return "no 'config' (an object)"
+    conditions = config.get("conditions_resolved")
+    if not isinstance(conditions, dict) or not conditions:
+        return "no config.conditions_resolved (an object)"
+    if not all(isinstance(agent, dict) for agent in conditions.values()):
+        return "a condition of config.conditions_resolved is not an object"
+    for name in ("runs", "seed"):
+        if not _is_count(config.get(name)):
+            return f"config.{name} is not a count"
+    if config["runs"] < 1:
+        return "config.runs is less than 1"
+    for name in ("config_file", "config_dir"):
+        if meta.get(name) is not None and not isinstance(meta[name], str):
+            return f"{name!r} is not a string"
+    return None
 
 
 def _files_problem(directory: Path, result: dict[str, Any]) -> str | None:
@@ -674,20 +996,40 @@ def _parse_rows(text: str, *, strict: bool, where: str) -> list[dict[str, str]]:
     return rows
 
 
-def _columns(rows: list[dict[str, str]]) -> dict[str, np.ndarray]:
+def _columns(rows: list[dict[str, str]], where: str) -> dict[str, np.ndarray]:
+    """Column arrays of an episode log; every value must be what sopta writes (a finite
+    number, a count of at least 0, True or False), or the log is refused naming the file,
+    row and column."""
     columns: dict[str, np.ndarray] = {}
     for name in EPISODE_FIELDS:
         values = [row[name] for row in rows]
-        try:
-            if name in ("ret", "wall_s"):
-                columns[name] = np.array(values, dtype=np.float64)
-            elif name == "reached_goal":
-                columns[name] = np.array([v == "True" for v in values], dtype=bool)
-            else:
-                columns[name] = np.array(values, dtype=np.int64)
-        except ValueError as exc:
-            raise SoptaError(f"episode log column {name!r} holds a bad value ({exc})") from None
+        for line, value in enumerate(values, start=2):
+            if not _valid_cell(name, value):
+                raise SoptaError(
+                    f"{where}: row {line}: column {name!r} holds {value!r}, not "
+                    f"{_CELL_KINDS.get(name, 'a count of at least 0')}"
+                )
+        if name in ("ret", "wall_s"):
+            columns[name] = np.array(values, dtype=np.float64)
+        elif name == "reached_goal":
+            columns[name] = np.array([v == "True" for v in values], dtype=bool)
+        else:
+            columns[name] = np.array(values, dtype=np.int64)
     return columns
+
+
+_CELL_KINDS = {"ret": "a finite number", "wall_s": "a finite number", "reached_goal": "True/False"}
+
+
+def _valid_cell(name: str, value: str) -> bool:
+    if name == "reached_goal":
+        return value in ("True", "False")
+    try:
+        if name in ("ret", "wall_s"):
+            return bool(np.isfinite(float(value)))
+        return int(value) >= 0
+    except ValueError:
+        return False
 
 
 class EpisodeLog:

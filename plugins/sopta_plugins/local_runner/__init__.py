@@ -57,6 +57,7 @@ class LocalRunnerConfig(sopta.ComponentConfig):
     workers: int | None = Field(
         default=None,
         ge=1,
+        le=1024,
         description=(
             "worker processes; null = one per available core; 1 = run every job serially in "
             "this process (no pool)"
@@ -65,6 +66,7 @@ class LocalRunnerConfig(sopta.ComponentConfig):
     threads_per_worker: int = Field(
         default=1,
         ge=1,
+        le=1024,
         description="BLAS/OpenMP/numba/torch threads in each worker process",
     )
     start_method: Literal["spawn", "forkserver"] = Field(
@@ -162,7 +164,12 @@ def _spawn_shield() -> Iterator[None]:
     def defer(signum: int, frame: object) -> None:
         received.append(signal.Signals(signum))
 
-    handlers = {sig: signal.signal(sig, defer) for sig in (signal.SIGINT, signal.SIGTERM)}
+    deferred = [
+        signal.SIGINT,
+        signal.SIGTERM,
+        *([signal.SIGHUP] if hasattr(signal, "SIGHUP") else []),
+    ]
+    handlers = {sig: signal.signal(sig, defer) for sig in deferred}
     mask = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
     try:
         yield
@@ -327,7 +334,10 @@ class LocalRunner(sopta.Runner):
             processes = dict(getattr(pool, "_processes", None) or {})
             for process in processes.values():
                 if process.is_alive():
-                    process.terminate()
+                    # SIGKILL, not SIGTERM: a stopped worker (SIGSTOP, a debugger) acts on
+                    # SIGTERM only once continued, and the shutdown must not wait for that;
+                    # a worker writes only its own attempt files, so nothing is lost
+                    process.kill()
             # Let the executor's manager thread fail the pending futures before anything is
             # cancelled: on Python 3.11 it raises InvalidStateError on a cancelled future.
             manager = getattr(pool, "_executor_manager_thread", None)
