@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import os
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -52,6 +54,8 @@ __all__ = [
 BUILTIN_MAP_DIR = Path(__file__).resolve().parent / "maps"
 
 
+#: the largest map file read, in bytes
+MAX_MAP_BYTES = 4 * 1024 * 1024
 #: largest coordinate (metres) a map, start or goal may use: a map is at most 2000 km across;
 #: beyond that, squared distances in the ray caster lose every digit of a robot's step
 MAX_COORDINATE = 1e6
@@ -187,6 +191,13 @@ def load_map(spec: str | Path, config_dir: Path | None = None) -> MapGeometry:
     path = resolve_map_path(str(spec), config_dir)
     source = str(path)
     try:
+        # a map is a small regular file: never a device or a FIFO (which would block or never
+        # end), never more than MAX_MAP_BYTES
+        info = os.stat(path)
+        if not stat.S_ISREG(info.st_mode):
+            raise sopta.SoptaError(f"{source}: not a regular file (a map file must be one)")
+        if info.st_size > MAX_MAP_BYTES:
+            raise sopta.SoptaError(f"{source}: larger than {MAX_MAP_BYTES} bytes (not a map)")
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
         raise sopta.SoptaError(f"{source}: cannot read map: {exc}") from None
@@ -324,11 +335,12 @@ def _polygon(vertices: Any, source: str, what: str) -> Polygon:
             coords = coords[:-1]  # an explicitly closed ring: the polygon closes itself anyway
         if len(np.unique(coords, axis=0)) < 3:
             raise sopta.SoptaError(f"{source}: {what} needs at least 3 distinct vertices")
+        # before validity: GEOS calls a ring whose vertices lie on one line a self-intersection
+        if np.linalg.matrix_rank(coords - coords[0], tol=1e-12) < 2:
+            raise sopta.SoptaError(
+                f"{source}: {what} has zero area (its vertices lie on one line); give it width"
+            )
         polygon = Polygon(coords)
-    if polygon.area <= 0:  # before validity: GEOS calls collinear vertices a self-intersection
-        raise sopta.SoptaError(
-            f"{source}: {what} has zero area (its vertices lie on one line); give it width"
-        )
     if not polygon.is_valid:
         raise sopta.SoptaError(
             f"{source}: {what} is not a valid polygon: {explain_validity(polygon)} (a "
