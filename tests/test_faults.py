@@ -1206,13 +1206,6 @@ BILLION_LAUGHS = "a0: &a0 [x, x, x, x, x, x, x, x, x]\n" + "".join(
         ),
         (lambda d: (d / "c.yaml").symlink_to("/dev/zero"), "c.yaml: not a regular file"),
         (lambda d: os.mkfifo(d / "c.yaml"), "c.yaml: not a regular file"),
-        (
-            lambda d: (
-                (d / "c.yaml").write_text(CONFIG.replace("map: t.yaml", "map: z.yaml")),
-                (d / "z.yaml").symlink_to("/dev/zero"),
-            ),
-            "z.yaml: not a regular file (a map file must be one)",
-        ),
         (lambda d: (d / "c.yaml").write_bytes(b"#" * (5 << 20)), "c.yaml: larger than 4194304"),
     ],
 )

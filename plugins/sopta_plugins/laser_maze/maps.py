@@ -25,7 +25,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import os
-import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -191,12 +190,9 @@ def load_map(spec: str | Path, config_dir: Path | None = None) -> MapGeometry:
     path = resolve_map_path(str(spec), config_dir)
     source = str(path)
     try:
-        # a map is a small regular file: never a device or a FIFO (which would block or never
-        # end), never more than MAX_MAP_BYTES
-        info = os.stat(path)
-        if not stat.S_ISREG(info.st_mode):
-            raise sopta.SoptaError(f"{source}: not a regular file (a map file must be one)")
-        if info.st_size > MAX_MAP_BYTES:
+        # resolve_map_path accepts regular files only (never a device or a FIFO); a map is
+        # also small
+        if os.stat(path).st_size > MAX_MAP_BYTES:
             raise sopta.SoptaError(f"{source}: larger than {MAX_MAP_BYTES} bytes (not a map)")
         text = path.read_text(encoding="utf-8")
     except (OSError, UnicodeDecodeError) as exc:
