@@ -100,6 +100,63 @@ def test_a_goal_on_the_way_of_an_execution_is_reached_during_it() -> None:
     assert planner.choose(1) == 1
 
 
+def test_an_option_that_loops_back_99_percent_of_the_time_costs_its_exact_expectation() -> None:
+    """Issue 17's example: from 0 the only option ends back in 0 in 99 of 100 tries and reaches
+    the goal's state 1 in 1, 10 steps a try: C(0) = 10 + 0.99 C(0), so C(0) = 1000 exactly
+    (value iteration from 1e6 stopped after 500 sweeps at 7564)."""
+    rows = [(0, 0, 0, 10, 0.0, 0.0)] * 99 + [(0, 0, 1, 10, 5.0, 0.0), (1, 0, 1, 1, 5.0, 0.0)]
+    planner = CausalMapPlanner(_map(rows, n_states=2), np.array([5.0, 0.0]), radius=0.5)
+    plan = planner.plan
+    assert plan.destinations == (1,) and plan.converged
+    np.testing.assert_allclose(plan.cost, [1000.0, 0.0], rtol=1e-12)
+    np.testing.assert_allclose(plan.reach, [1.0, 1.0])
+
+
+def test_a_risk_of_a_dead_end_is_no_expected_step_count() -> None:
+    """From 0, option 0 reaches the goal's state 1 half the time and a state 2 that the map
+    knows no option from otherwise: the plan reaches the goal with probability 1/2, and its
+    cost (which counts the dead end as a fixed penalty) is not reported as steps."""
+    rows = [(0, 0, 1, 10, 5.0, 0.0), (0, 0, 2, 10, -5.0, 0.0), (1, 0, 1, 1, 5.0, 0.0)]
+    planner = CausalMapPlanner(_map(rows, n_states=3), np.array([5.0, 0.0]), radius=0.5)
+    plan = planner.plan
+    assert plan.converged and plan.choice[0] == 0
+    np.testing.assert_allclose(plan.reach, [0.5, 1.0, 0.0])
+    assert np.isinf(plan.cost[0]) and np.isinf(plan.cost[2]) and plan.cost[1] == 0.0
+
+
+def test_the_planner_matches_a_linear_solve_on_random_maps() -> None:
+    """On random maps where every state has a way to the goal, the plan's costs satisfy the
+    Bellman equation, and the cost of its policy is the linear solve (I - T_pi) C = k_pi."""
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        n = 6
+        rows = []
+        for s in range(1, n):
+            for o in range(2):
+                for _ in range(int(rng.integers(1, 6))):
+                    nxt = int(rng.integers(0, n))
+                    rows.append((s, o, nxt, int(rng.integers(1, 30)), float(nxt), 5.0))
+            rows.append((s, 0, s - 1, 5, float(s - 1), 5.0))  # a sure way down to 0
+        rows.append((0, 0, 0, 1, 0.0, 5.0))
+        causal_map = _map(rows, n_states=n)
+        plan = CausalMapPlanner(causal_map, np.array([0.0, 5.0]), radius=0.3).plan
+        assert plan.destinations == (0,) and plan.converged
+        t = np.zeros((n, 2, n))
+        k = np.full((n, 2), np.inf)
+        for s in range(n):
+            for o in range(2):
+                outcome = causal_map.outcomes(s, o)
+                if outcome.count.sum():
+                    t[s, o, outcome.next_state] = outcome.count / outcome.count.sum()
+                    k[s, o] = outcome.count @ outcome.mean_steps / outcome.count.sum()
+        q = k + t @ plan.cost
+        np.testing.assert_allclose(plan.cost[1:], q[1:].min(axis=1), rtol=1e-9)
+        pi = plan.choice[1:]
+        t_pi = t[np.arange(1, n), pi][:, 1:]
+        exact = np.linalg.solve(np.eye(n - 1) - t_pi, k[np.arange(1, n), pi])
+        np.testing.assert_allclose(plan.cost[1:], exact, rtol=1e-9)
+
+
 def test_without_a_way_to_the_goal_the_nearest_place_is_the_destination() -> None:
     planner = CausalMapPlanner(_map(GRAPH), np.array([8.0, 3.0]), radius=0.5)
     assert planner.plan.destinations == (4,)  # 3.6 m away; state 3 is 5.8 m away
@@ -131,6 +188,10 @@ def test_sopta_plan_runs_a_planned_episode_per_run_in_the_real_world(trained: Pa
         assert run["decisions"] >= 1 and 1 <= run["steps"] <= 2000
         assert run["reached_goal"] == (run["steps"] < 2000 and not run["stuck"])
         assert run["destinations"]
+        # an expected step count only for a converged plan that surely reaches the goal
+        assert 0.0 <= run["reach_probability"] <= 1.0
+        if run["expected_steps"] is not None:
+            assert run["plan_converged"] and run["reach_probability"] > 1.0 - 1e-9
     share = sum(r["reached_goal"] for r in entry["runs"]) / 2
     assert entry["pooled"]["reached_goal"] == share
     assert main(["plan", str(trained), "--goal", "5,5"]) == 0

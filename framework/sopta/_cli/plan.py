@@ -86,8 +86,14 @@ def plan_run(
         "steps": ctx.episode_steps,
         "stuck": stuck,
         "destinations": list(planner.plan.destinations),
-        # what the plan expected from the start state (None: the map knows no way)
-        "expected_steps": _finite(float(planner.plan.cost[start])),
+        # what the plan expected from the start state: None unless the plan converged and
+        # reaches the goal from there with probability 1 (the map may know no way, or a way
+        # with a risk of a dead end, whose cost is a penalty and not a number of steps)
+        "expected_steps": _finite(float(planner.plan.cost[start]))
+        if planner.plan.converged
+        else None,
+        "plan_converged": planner.plan.converged,
+        "reach_probability": float(planner.plan.reach[start]),
     }
 
 
