@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -382,3 +383,39 @@ def test_bench_json_reports_the_spread_and_the_machine_load() -> None:
     for record in data["records"]:
         low, high = record["spread"]
         assert low <= record["value"] <= high and record["repeats"] >= 1
+
+
+def _summary(directory: Path, name: str, finals: list[float]) -> Path:
+    """A results directory's summary.json as the summary writes it (what compare reads)."""
+    directory.mkdir()
+    mean = float(np.mean(finals))
+    entry = {
+        "runs": len(finals),
+        "final_return": {"mean": mean, "se": 1.0, "ci95": [mean - 1, mean + 1]},
+        "final_returns": finals,
+        "final_goal_share": 0.0,
+        "greedy": {"reached_goal": None, "decisions_to_goal": None, "steps_to_goal": None},
+    }
+    summary = {"experiment": name, "wall_s": 1.0, "conditions": {"options": entry}}
+    (directory / "summary.json").write_text(json.dumps(summary))
+    return directory
+
+
+def test_compare_labels_experiments_of_one_name_by_directory(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Two experiments called "sopta": each keeps its own runs (5 against 2, 10 pairs), labelled
+    by its directory; the names that do not collide keep the experiment's name."""
+    from sopta._cli.main import main
+
+    a = _summary(tmp_path / "a", "sopta", [1.0, 2.0, 3.0, 4.0, 5.0])
+    b = _summary(tmp_path / "b", "sopta", [2.5, 3.5])
+    c = _summary(tmp_path / "c", "paper", [0.0, 0.5, 1.0, 1.5, 2.0])
+    assert main(["compare", str(a), str(b), str(c), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    labels = [row["condition"] for row in data["conditions"]]
+    assert labels == [f"{a}/options", f"{b}/options", "paper/options"]
+    first = data["probability_of_improvement"][0]
+    assert (first["a"], first["b"]) == (f"{a}/options", f"{b}/options")
+    assert first["p"] == pytest.approx(5 / 10)  # 3, 4, 4, 5, 5 beat 2.5 or 3.5: 5 of 10 pairs
+    assert "rests on 2 independent unit(s)" in first["warning"]
+    assert main(["compare", str(a), str(a)]) == 2
+    assert "given more than once" in capsys.readouterr().err

@@ -11,6 +11,7 @@ import pytest
 
 from sopta import ConfigError
 from sopta._analysis.diagnostics import goal_share_per_block, greedy_loop, option_statistics
+from sopta._analysis.stats import summarize
 from sopta._cli.main import main
 from sopta._config.models import load_experiment
 from sopta._experiment.driver import run_experiment
@@ -131,6 +132,15 @@ def test_feature_sets_are_shared_by_blocks_of_runs(experiment_dir: Path) -> None
     pooled = sorted(options["final_returns"])
     per_set = sorted(v for e in options["feature_sets"].values() for v in e["final_returns"])
     assert pooled == per_set
+    # the runs of one feature set are not independent: the pooled interval is over the sets
+    set_means = [np.mean(e["final_returns"]) for e in options["feature_sets"].values()]
+    assert options["interval_over"] == "feature sets" and options["independent_units"] == 2
+    expected = summarize(np.array(set_means))
+    assert options["final_return"]["mean"] == pytest.approx(expected["mean"])
+    assert options["final_return"]["ci95"] == pytest.approx(expected["ci95"])
+    assert "rests on 2 independent feature sets" in options["warning"]
+    per_set_entry = options["feature_sets"]["0"]
+    assert per_set_entry["interval_over"] == "runs" and per_set_entry["independent_units"] == 2
 
 
 def test_inspect_accounts_for_every_decision(experiment_dir: Path, capsys) -> None:  # type: ignore[no-untyped-def]
@@ -193,8 +203,13 @@ def test_compare_shows_a_row_per_feature_set(experiment_dir: Path, capsys) -> No
     assert [(p["a"], p["b"]) for p in data["probability_of_improvement"]] == [
         ("primitive", "options")
     ]
+    # 2 feature sets per condition: the pair rests on 2 units, and says so
+    (pair,) = data["probability_of_improvement"]
+    assert "rests on 2 independent unit(s)" in pair["warning"]
     assert main(["compare", str(experiment_dir)]) == 0
-    assert capsys.readouterr().out.count("[feature") == 4  # rich may wrap the rest of a label
+    text = capsys.readouterr().out
+    assert text.count("[feature") == 4  # rich may wrap the rest of a label
+    assert "warning: P(primitive > options)" in text
 
 
 def test_map_size_counts_states_transitions_and_deterministic_pairs() -> None:

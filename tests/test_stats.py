@@ -19,6 +19,7 @@ from sopta._analysis.stats import (
     student_t_cdf,
     student_t_quantile,
     summarize,
+    summarize_clusters,
 )
 
 
@@ -343,3 +344,45 @@ def test_bootstrap_intervals_agree_with_rliable() -> None:
     )
     assert ours["p"] == pytest.approx(float(points["xy"]))
     assert ours["ci95"] == pytest.approx(np.ravel(intervals["xy"]).tolist(), abs=0.04)
+
+
+# -- runs that are not independent: clusters (feature_sets: K) ------------------------------
+def test_summarize_clusters_is_the_t_interval_over_the_cluster_means() -> None:
+    """20 runs over 5 feature sets rest on 5 units: the interval is t_{0.975, 4} over the 5
+    set means, wider than the t_{0.975, 19} interval that treats the 20 runs as independent."""
+    rng = np.random.default_rng(0)
+    set_effect = np.repeat(rng.normal(0.0, 10.0, 5), 4)
+    runs = set_effect + rng.normal(0.0, 1.0, 20)
+    pooled = summarize_clusters(runs, 5)
+    means = runs.reshape(5, 4).mean(axis=1)
+    assert pooled["mean"] == pytest.approx(runs.mean())
+    assert pooled["se"] == pytest.approx(means.std(ddof=1) / math.sqrt(5))
+    half = 2.7764451051977987 * pooled["se"]  # t_{0.975, 4}
+    assert pooled["ci95"] == pytest.approx([means.mean() - half, means.mean() + half])
+    naive = summarize(runs)
+    assert pooled["ci95"][1] - pooled["ci95"][0] > 1.5 * (naive["ci95"][1] - naive["ci95"][0])
+
+
+def test_summarize_clusters_refuses_unequal_clusters() -> None:
+    with pytest.raises(sopta.SoptaError, match="do not split into 3 clusters"):
+        summarize_clusters(np.arange(4.0), 3)
+    with pytest.raises(sopta.SoptaError, match="positive integer"):
+        summarize_clusters(np.arange(4.0), 0)
+
+
+def test_the_cluster_bootstrap_resamples_whole_clusters() -> None:
+    """x: three feature sets of two identical runs each, [0, 0], [4, 4] and [10, 10]. The
+    cluster bootstrap takes each drawn set with both its runs, so it is the run bootstrap of
+    the three set values [0, 4, 10] (the same draws), not the run bootstrap of the six runs,
+    whose interval is narrower."""
+    x, y = np.array([0.0, 0.0, 4.0, 4.0, 10.0, 10.0]), np.array([3.0, 5.0, 6.0, 7.0])
+    clustered = probability_of_improvement(x, y, reps=400, seed=1, x_clusters=3)
+    collapsed = probability_of_improvement(np.array([0.0, 4.0, 10.0]), y, reps=400, seed=1)
+    plain = probability_of_improvement(x, y, reps=400, seed=1)
+    assert clustered == collapsed
+    assert clustered["p"] == plain["p"]
+    assert clustered["ci95"][1] - clustered["ci95"][0] > plain["ci95"][1] - plain["ci95"][0]
+    # the same seed, the same interval
+    assert probability_of_improvement(x, y, reps=400, seed=1, x_clusters=3) == clustered
+    with pytest.raises(sopta.SoptaError, match="do not split"):
+        probability_of_improvement(x, y, x_clusters=4)

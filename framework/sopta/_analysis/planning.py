@@ -223,9 +223,7 @@ def _policy_iteration(
         # what the policy pays now, by the same q (a linear solve's rounding is no improvement)
         current = np.where(policy >= 0, q[np.arange(n_states), np.maximum(policy, 0)], value)
         better = (
-            ~target
-            & (best != policy)
-            & (best_q < current - _IMPROVES * np.maximum(1.0, current))
+            ~target & (best != policy) & (best_q < current - _IMPROVES * np.maximum(1.0, current))
         )
         if not better.any():
             converged = True

@@ -6,6 +6,9 @@ a ``(runs, episodes)`` array of returns) and refuses empty or non-finite input w
 
 - :func:`summarize`: mean, standard error and the Student t 95% confidence interval
   ``mean +- t_{0.975, n-1} * s / sqrt(n)``.
+- :func:`summarize_clusters`: the same over clusters of runs that are not independent (the
+  runs that share a feature set): the Student t interval over the K cluster means, K - 1
+  degrees of freedom.
 - :func:`iqm`: the interquartile mean (Agarwal et al., 2021, "Deep Reinforcement Learning at the
   Edge of the Statistical Precipice", the rliable library): the mean of the middle 50% of the
   values, with ``scipy.stats.trim_mean(values, 0.25)`` semantics.
@@ -13,7 +16,7 @@ a ``(runs, episodes)`` array of returns) and refuses empty or non-finite input w
   stratified bootstrap over runs (the same resampled runs for every episode, as rliable does).
 - :func:`probability_of_improvement`: ``P(X > Y) + 0.5 P(X = Y)`` over runs (rliable's
   definition, the Mann-Whitney U statistic over ``n * m``) with a bootstrap interval that
-  resamples the runs of X and of Y independently.
+  resamples the runs of X and of Y independently (or, given clusters, their clusters).
 - :func:`moving_average` and :func:`bin_episodes`: smoothing helpers for learning curves.
 
 Bootstrap draws come from ``np.random.default_rng(seed)``: the same inputs and seed give the same
@@ -45,12 +48,16 @@ __all__ = [
     "student_t_cdf",
     "student_t_quantile",
     "summarize",
+    "summarize_clusters",
 ]
 
 FloatArray = NDArray[np.float64]
 
 #: number of bootstrap resamples rliable uses by default for its interval estimates
 DEFAULT_REPS = 2000
+#: fewer independent units than this (runs, or feature sets) make an interval unreliable:
+#: summaries and comparisons say so
+MIN_UNITS = 5
 #: upper bound on the number of floats a vectorised bootstrap chunk materialises at once
 _CHUNK_FLOATS = 4_000_000
 
@@ -213,6 +220,30 @@ def summarize(values: ArrayLike) -> Summary:
     return {"mean": mean, "se": se, "ci95": [mean - half, mean + half]}
 
 
+def _cluster_matrix(values: FloatArray, clusters: int, what: str) -> FloatArray:
+    """``values`` (n,) as (clusters, n / clusters): consecutive runs share a cluster."""
+    if isinstance(clusters, bool) or not isinstance(clusters, (int, np.integer)) or clusters < 1:
+        raise SoptaError(f"clusters must be a positive integer, got {clusters!r}")
+    if values.size % clusters:
+        raise SoptaError(
+            f"{what}: {values.size} runs do not split into {clusters} clusters of equal size"
+        )
+    return values.reshape(int(clusters), -1)
+
+
+def summarize_clusters(values: ArrayLike, clusters: int) -> Summary:
+    """Mean, standard error and Student t 95% interval of per-run values whose runs come in
+    ``clusters`` equal consecutive groups that are not independent of each other (with
+    ``feature_sets: K``, the runs that share one feature set share its features).
+
+    The independent units are the clusters: the interval is :func:`summarize` of the K
+    cluster means (K - 1 degrees of freedom), whose mean is the mean of all runs. Treating
+    the runs as independent would shrink the interval by up to sqrt(runs per cluster).
+    """
+    array = _as_finite(values, "values", ndim=1)
+    return summarize(_cluster_matrix(array, clusters, "values").mean(axis=1))
+
+
 def mean_se_curve(scores: ArrayLike) -> tuple[FloatArray, FloatArray]:
     """Per-episode mean and standard error over runs of a (runs, episodes) array.
 
@@ -283,7 +314,13 @@ def _improvement(x: FloatArray, y: FloatArray) -> FloatArray:
 
 
 def probability_of_improvement(
-    x: ArrayLike, y: ArrayLike, reps: int = DEFAULT_REPS, seed: int = 0
+    x: ArrayLike,
+    y: ArrayLike,
+    reps: int = DEFAULT_REPS,
+    seed: int = 0,
+    *,
+    x_clusters: int | None = None,
+    y_clusters: int | None = None,
 ) -> ImprovementEstimate:
     """Probability that a run of X scores higher than a run of Y, with a 95% bootstrap interval.
 
@@ -291,7 +328,10 @@ def probability_of_improvement(
     equal, ``0`` otherwise (rliable's definition for one task: the Mann-Whitney U statistic
     over ``n m``). ``x`` (n,) and ``y`` (m,) are per-run scores (e.g. the mean return of each
     run's last episodes). The interval is the 2.5 and 97.5 percentiles of ``p`` over ``reps``
-    bootstrap samples that resample the runs of X and of Y independently.
+    bootstrap samples that resample the runs of X and of Y independently. With ``x_clusters``
+    (``y_clusters``) K, the runs of X come in K equal consecutive clusters that are not
+    independent (the runs that share a feature set): the bootstrap resamples whole clusters
+    (a cluster bootstrap), so the interval rests on K units, not on the runs.
     """
     xs = _as_finite(x, "x", ndim=1)
     ys = _as_finite(y, "y", ndim=1)
@@ -299,8 +339,8 @@ def probability_of_improvement(
     n, m = xs.size, ys.size
     p = float(_improvement(xs[None, :], ys[None, :])[0])
     rng = np.random.default_rng(seed)
-    x_idx = rng.integers(0, n, size=(reps, n))
-    y_idx = rng.integers(0, m, size=(reps, m))
+    x_idx = _resampled_runs(rng, n, x_clusters, reps, "x")
+    y_idx = _resampled_runs(rng, m, y_clusters, reps, "y")
     boot = np.empty(reps)
     chunk = max(1, _CHUNK_FLOATS // (n * m))
     for start in range(0, reps, chunk):
@@ -308,6 +348,17 @@ def probability_of_improvement(
         boot[start:stop] = _improvement(xs[x_idx[start:stop]], ys[y_idx[start:stop]])
     low, high = np.percentile(boot, [2.5, 97.5])
     return {"p": p, "ci95": [float(low), float(high)]}
+
+
+def _resampled_runs(
+    rng: np.random.Generator, n: int, clusters: int | None, reps: int, what: str
+) -> np.ndarray:
+    """(reps, n) run indices: runs drawn with replacement, or whole clusters of them."""
+    if clusters is None:
+        return rng.integers(0, n, size=(reps, n))
+    runs = _cluster_matrix(np.arange(n, dtype=np.float64), clusters, what).astype(np.int64)
+    chosen = rng.integers(0, runs.shape[0], size=(reps, runs.shape[0]))
+    return runs[chosen].reshape(reps, n)
 
 
 # -- smoothing helpers ----------------------------------------------------------------------

@@ -142,18 +142,24 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
     """The data of ``sopta compare``: each condition's final return (mean, se, ci95), runs and
     greedy statistics (followed, for ``feature_sets: K``, by one row per feature set, marked with
     its ``feature_set``), and the probability of improvement of every pair of conditions."""
-    from .._analysis.stats import probability_of_improvement
+    from .._analysis.stats import MIN_UNITS, probability_of_improvement
 
     rows: list[dict[str, Any]] = []
     finals: dict[str, np.ndarray] = {}
+    clusters: dict[str, int | None] = {}
+    summaries = []
     for directory in dirs:
         summary_file = directory / "summary.json"
         if not summary_file.is_file():
             raise SoptaError(f"{directory}: no summary.json (run not finished?)")
-        summary = read_json(summary_file)
+        summaries.append(read_json(summary_file))
+    for summary, prefix in zip(summaries, _prefixes(dirs, summaries), strict=True):
         for name, cond in summary["conditions"].items():
-            label = name if len(dirs) == 1 else f"{summary['experiment']}/{name}"
+            label = name if prefix is None else f"{prefix}/{name}"
             finals[label] = np.array(cond["final_returns"])
+            # with feature_sets: K the runs that share a feature set are not independent
+            over = cond.get("interval_over", "runs")
+            clusters[label] = cond.get("independent_units") if over == "feature sets" else None
             rows.append(
                 {
                     "condition": label,
@@ -162,6 +168,8 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
                     "runs": cond["runs"],
                     "final_goal_share": cond.get("final_goal_share"),
                     "greedy": cond["greedy"],
+                    "interval_over": over,
+                    **({"warning": cond["warning"]} if cond.get("warning") else {}),
                 }
             )
             for k, entry in cond.get("feature_sets", {}).items():
@@ -179,9 +187,41 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
     labels = list(finals)
     for i, a in enumerate(labels):
         for b in labels[i + 1 :]:
-            poi = probability_of_improvement(finals[a], finals[b], reps=2000, seed=0)
-            pairs.append({"a": a, "b": b, **poi})
+            poi = probability_of_improvement(
+                finals[a],
+                finals[b],
+                reps=2000,
+                seed=0,
+                x_clusters=clusters[a],
+                y_clusters=clusters[b],
+            )
+            pair: dict[str, Any] = {"a": a, "b": b, **poi}
+            units = min(clusters[a] or len(finals[a]), clusters[b] or len(finals[b]))
+            if units < MIN_UNITS:
+                pair["warning"] = (
+                    f"the interval rests on {units} independent unit(s) on one side (fewer "
+                    f"than {MIN_UNITS}): it is not reliable"
+                )
+            pairs.append(pair)
     return {"conditions": rows, "probability_of_improvement": pairs}
+
+
+def _prefixes(dirs: Sequence[Path], summaries: Sequence[dict[str, Any]]) -> list[str | None]:
+    """What labels each directory's conditions: nothing for one directory, the experiment's
+    name for several, and the directory itself where two experiments share a name (their
+    runs would otherwise be pooled under one label)."""
+    if len(dirs) == 1:
+        return [None]
+    names = [str(summary["experiment"]) for summary in summaries]
+    if len(set(names)) == len(names):
+        return list(names)
+    paths = [str(directory) for directory in dirs]
+    if len(set(paths)) != len(paths):
+        twice = sorted({p for p in paths if paths.count(p) > 1})
+        raise SoptaError(f"compare: directory given more than once: {', '.join(twice)}")
+    return [
+        path if names.count(name) > 1 else name for name, path in zip(names, paths, strict=True)
+    ]
 
 
 def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
@@ -229,4 +269,12 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
                 f"[{pair['ci95'][0]:.3f}, {pair['ci95'][1]:.3f}]",
             )
         console.print(poi_table)
+    for row in rows:
+        if row.get("warning"):
+            console.print(f"warning: {escape(row['condition'])}: {escape(row['warning'])}")
+    for pair in pairs:
+        if pair.get("warning"):
+            console.print(
+                f"warning: P({escape(pair['a'])} > {escape(pair['b'])}): {escape(pair['warning'])}"
+            )
     return 0

@@ -23,11 +23,13 @@ def summarize_store(
     feature_sets: int | None = None,
 ) -> dict[str, Any]:
     """Every condition pooled over its runs and, with ``feature_sets: K``, per feature set
-    under ``conditions.NAME.feature_sets.K`` with the same fields."""
+    under ``conditions.NAME.feature_sets.K`` with the same fields. With ``feature_sets: K`` the
+    pooled interval is over the K feature sets (the runs that share one are not independent;
+    ``interval_over`` and ``independent_units`` say which)."""
     out: dict[str, Any] = {"experiment": name, "wall_s": wall_s, "conditions": {}}
     for condition in conditions:
         records = [_run_record(store, condition, run, final_window) for run in range(runs)]
-        entry = _aggregate(records)
+        entry = _aggregate(records, clusters=feature_sets)
         if feature_sets is not None:
             size = runs // feature_sets
             entry["feature_sets"] = {
@@ -54,18 +56,29 @@ def _run_record(store: ResultsStore, condition: str, run: int, final_window: int
     }
 
 
-def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def _aggregate(records: Sequence[dict[str, Any]], *, clusters: int | None = None) -> dict[str, Any]:
     """Pool run records: the final return's statistics, the share of the last training
-    episodes that reached the goal, and the greedy episodes."""
-    from .._analysis.stats import summarize
+    episodes that reached the goal, and the greedy episodes. With ``clusters`` K (the feature
+    sets), the interval is the Student t interval over the K cluster means."""
+    from .._analysis.stats import summarize, summarize_clusters
 
     finals = [r["final_return"] for r in records]
     greedy = [r["greedy"] for r in records if r["greedy"] is not None]
     reached = [g for g in greedy if g["reached_goal"]]
+    if clusters is None:
+        final_return, over, units = summarize(np.array(finals)), "runs", len(records)
+    else:
+        final_return = summarize_clusters(np.array(finals), clusters)
+        over, units = "feature sets", clusters
     return {
         "runs": len(records),
         "episodes": records[-1]["episodes"] if records else 0,
-        "final_return": summarize(np.array(finals)),
+        "final_return": final_return,
+        # what the interval's independent units are, and how many: the runs, or with
+        # feature_sets: K the K feature sets (their runs share features)
+        "interval_over": over,
+        "independent_units": units,
+        **_few_units_warning(units, over),
         "final_returns": finals,
         "final_goal_share": float(np.mean([r["final_goal_share"] for r in records])),
         # lookahead calls per training episode, mean over the runs: the price of peeking
@@ -80,6 +93,18 @@ def _aggregate(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
             "steps_to_goal": float(np.median([g["steps"] for g in reached])) if reached else None,
         },
         **_curve_summary([r["greedy_curve"] for r in records if r.get("greedy_curve")]),
+    }
+
+
+def _few_units_warning(units: int, over: str) -> dict[str, Any]:
+    """``{"warning": ...}`` when an interval rests on fewer than ``MIN_UNITS`` units."""
+    from .._analysis.stats import MIN_UNITS
+
+    if units >= MIN_UNITS:
+        return {}
+    return {
+        "warning": f"the 95% interval rests on {units} independent {over} (fewer than "
+        f"{MIN_UNITS}): it is not reliable"
     }
 
 
@@ -125,8 +150,11 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
     lo, hi = fr["ci95"]
     text = (
         f"  {name:>{width}s}: final return {_num(fr['mean'])} +- {_num(fr['se'])} "
-        f"(95% CI {_num(lo)}..{_num(hi)}) over {cond['runs']} runs; "
+        f"(95% CI {_num(lo)}..{_num(hi)}) over {cond['runs']} runs"
     )
+    if cond.get("interval_over", "runs") != "runs":
+        text += f" (interval over {cond['independent_units']} {cond['interval_over']})"
+    text += "; "
     share = cond.get("final_goal_share")
     if share is not None:
         text += f"{100 * share:.0f}% of the final episodes reach the goal; "
@@ -145,4 +173,6 @@ def _condition_line(name: str, cond: dict[str, Any], *, width: int) -> str:
             f"episodes ({during['first_goal_wall_s']:.1f} s) in "
             f"{100 * during['runs_reaching_goal']:.0f}% of runs"
         )
+    if cond.get("warning"):
+        text += f" [warning: {cond['warning']}]"
     return text
