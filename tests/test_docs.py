@@ -37,3 +37,16 @@ def test_docs_links_in_readme_exist() -> None:
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     for link in re.findall(r"\]\((docs/[^)]+)\)", readme):
         assert (ROOT / link).is_file(), link
+
+
+def test_no_doc_rests_on_evidence_outside_the_repository() -> None:
+    """A number or a finding in the docs comes from a command in this repository: nothing
+    rests on scripts that a reader cannot rerun."""
+    outside = re.compile(r"scratch script|not in this repository", flags=re.I)
+    offending = [
+        f"{path.relative_to(ROOT)}:{number}: {line.strip()}"
+        for path in sorted((ROOT / "docs").glob("*.md"))
+        for number, line in enumerate(path.read_text(encoding="utf-8").splitlines(), 1)
+        if outside.search(line)
+    ]
+    assert not offending, "\n".join(offending)
