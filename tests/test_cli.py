@@ -419,3 +419,20 @@ def test_compare_labels_experiments_of_one_name_by_directory(tmp_path: Path, cap
     assert "rests on 2 independent unit(s)" in first["warning"]
     assert main(["compare", str(a), str(a)]) == 2
     assert "given more than once" in capsys.readouterr().err
+
+
+def test_runner_overrides_apply_to_the_runner_the_command_line_picked() -> None:
+    """`sopta run ... --runner ray runner.local_num_cpus=1` keeps the setting, and the ray
+    runner's model validates it as it does with `runner.type=ray`."""
+    from sopta import ConfigError, SoptaError
+    from sopta._cli.commands import runner_overrides
+    from sopta._config.models import load_experiment
+
+    paper = ROOT / "configs" / "paper.yaml"
+    picked = load_experiment(paper, runner_overrides("ray", ["runner.local_num_cpus=1"]))
+    assert picked.config.runner.type == "ray" and picked.config.runner.local_num_cpus == 1
+    with pytest.raises(ConfigError, match="num_cpus"):
+        load_experiment(paper, runner_overrides("ray", ["runner.num_cpus=-1"]))
+    with pytest.raises(SoptaError, match="name different runners"):
+        runner_overrides("ray", ["runner.type=local"])
+    assert runner_overrides(None, ["runs=2"]) == ["runs=2"]

@@ -20,13 +20,11 @@ from .._experiment.results_figures import draw_figures
 from .._experiment.store import ResultsStore, read_json
 from .._experiment.summary import format_summary
 
-__all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli"]
+__all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli", "runner_overrides"]
 
 
 def run_experiment_cli(args: argparse.Namespace) -> int:
-    overrides = list(args.overrides)
-    if args.runner:
-        overrides.append(f"runner.type={args.runner}")
+    overrides = runner_overrides(args.runner, list(args.overrides))
     if args.workers is not None:
         overrides += _workers_overrides(args.config, overrides, args.workers)
     point_warnings_at(str(args.config))
@@ -41,6 +39,23 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     print(format_summary(summary))
     print(f"results in {out} (summary.json, figures/)")
     return 0
+
+
+def runner_overrides(runner: str | None, overrides: list[str]) -> list[str]:
+    """The overrides of ``sopta run --runner NAME KEY=VALUE...``: the runner the command line
+    picked comes first, so that every ``runner.*`` override applies to it and is validated by
+    its model (after them, ``runner.type=NAME`` would replace the section and drop them). A
+    ``runner.type=`` override that names another runner contradicts ``--runner``."""
+    if not runner:
+        return overrides
+    for assignment in overrides:
+        key, _, value = assignment.partition("=")
+        if key.strip() == "runner.type" and value.strip() != runner:
+            raise SoptaError(
+                f"--runner {runner} and the override {assignment!r} name different runners: "
+                "give one"
+            )
+    return [f"runner.type={runner}", *overrides]
 
 
 def _workers_overrides(config: Path, overrides: list[str], workers: int) -> list[str]:
