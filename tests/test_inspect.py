@@ -252,4 +252,35 @@ def test_sopta_map_prints_the_size_and_writes_the_picture(experiment_dir: Path, 
     )
     assert report["conditions"]["options"]["executions"] == int(causal_map.count.sum())
     assert main(["map", str(experiment_dir), "--run", "9"]) == 2
-    assert "no causal map" in capsys.readouterr().err
+    assert "--run 9: " in (err := capsys.readouterr().err) and "has 4 run(s), numbered 0..3" in err
+
+
+def test_plot_writes_where_out_says(experiment_dir: Path, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """`sopta plot DIR --out OTHER` draws into OTHER and leaves DIR/figures as it was."""
+    before = {p.name: p.stat().st_mtime_ns for p in (experiment_dir / "figures").iterdir()}
+    other = tmp_path / "other"
+    assert main(["plot", str(experiment_dir), "--out", str(other)]) == 0
+    printed = capsys.readouterr().out.split()
+    assert printed and all(Path(p).parent == other for p in printed)
+    assert "figure4_learning_curves.png" in {p.name for p in other.iterdir()}
+    after = {p.name: p.stat().st_mtime_ns for p in (experiment_dir / "figures").iterdir()}
+    assert after == before
+
+
+def test_plot_and_map_refuse_a_directory_that_another_process_writes(
+    experiment_dir: Path,
+    tmp_path: Path,
+    capsys,  # type: ignore[no-untyped-def]
+) -> None:
+    """While a `sopta run` holds DIR's lock, `plot` and `map` do not write into DIR; writing
+    elsewhere (--out) needs no lock."""
+    holder = ResultsStore(experiment_dir).lock
+    holder.acquire()
+    try:
+        assert main(["plot", str(experiment_dir)]) == 2
+        assert "is being written by another sopta run" in capsys.readouterr().err
+        assert main(["map", str(experiment_dir), "--run", "1"]) == 2
+        assert "is being written by another sopta run" in capsys.readouterr().err
+        assert main(["map", str(experiment_dir), "--out", str(tmp_path / "m.png")]) == 0
+    finally:
+        holder.release()

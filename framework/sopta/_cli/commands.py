@@ -19,6 +19,7 @@ from .._experiment.driver import run_experiment
 from .._experiment.results_figures import draw_figures
 from .._experiment.store import ResultsStore, read_json
 from .._experiment.summary import format_summary
+from .writing import writing_into
 
 __all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli", "runner_overrides"]
 
@@ -114,8 +115,11 @@ def plot_cli(target: Sequence[str], out: Path | None) -> int:
         if not store.is_experiment():
             raise SoptaError(f"{item}: not a sopta results directory (no experiment.json)")
         plugins = read_json(store.experiment_file)["config"].get("plugins")
-        for path in draw_figures(store, get_registry(plugins)):
-            print(path)
+        # --out: there (one sub-directory per results directory when there are several)
+        figures = None if out is None else (out if len(target) == 1 else out / Path(item).name)
+        with writing_into(store, figures):
+            for path in draw_figures(store, get_registry(plugins), figures):
+                print(path)
     return 0
 
 

@@ -17,12 +17,13 @@ from .._analysis.diagnostics import option_statistics
 from .._analysis.option_graph import plot_option_graph
 from .._base.errors import SoptaError
 from .._config.models import build_models
-from .._config.registry import get_registry
+from .._config.registry import Registry, get_registry
 from .._experiment.assembly import build_world
 from .._experiment.jobs import load_causal_map
 from .._experiment.store import ResultsStore, finite_json, read_json
 from .._runtime.causal_map import CausalMap
 from .._runtime.options import option_names
+from .writing import writing_into
 
 __all__ = ["map_cli", "map_size"]
 
@@ -74,42 +75,18 @@ def map_cli(
     registry = get_registry(meta["config"].get("plugins"))
     resolved = meta["config"]["conditions_resolved"]
     chosen = conditions_with_options(resolved, condition, directory)
-    models = build_models(registry)
     config_dir = Path(meta["config_file"]).parent if meta.get("config_file") else Path.cwd()
     report: dict[str, Any] = {"experiment": meta["experiment"], "run": run, "conditions": {}}
-    for name in chosen:
-        agent = resolved[name]
-        map_file = store.run_dir(name, run) / "causal_map.npz"
-        if not store.run_done(name, run) or not map_file.is_file():
-            problem = store.run_problem(name, run) or "it saved no causal map"
-            raise SoptaError(f"{store.run_dir(name, run)}: no causal map to show ({problem})")
-        causal_map = load_causal_map(registry, map_file)
-        size = map_size(causal_map)
-        world = build_world(models.agent.model_validate(agent), registry, config_dir)
-        laws = [law["type"] for law in agent["actions"].get("laws", [])]
-        names = option_names(world.action_names, laws) if laws else list(world.action_names)
-        greedy_file = store.run_dir(name, run) / "greedy.json"
-        route = read_json(greedy_file).get("winners") if greedy_file.is_file() else None
-        target = (
-            out
-            if out is not None and len(chosen) == 1
-            else store.root / "figures" / f"causal_map_{name}_run-{run}.png"
+    runs = int(meta["config"]["runs"])
+    if not 0 <= run < runs:
+        raise SoptaError(
+            f"--run {run}: {directory} has {runs} run(s), numbered 0..{runs - 1}"
+            if runs
+            else f"--run {run}: {directory} has no runs"
         )
-        target.parent.mkdir(parents=True, exist_ok=True)
-        try:
-            plot_option_graph(
-                world,
-                causal_map,
-                names,
-                target,
-                title=f"{name} (run {run}): causal map of {size['executions']} executions, "
-                f"{size['states']} states; greedy route in gold",
-                route=route,
-            )
-            picture: str | None = str(target)
-        except NotImplementedError:
-            picture = None
-        report["conditions"][name] = {**size, "picture": picture}
+    pictures = out if out is not None and len(chosen) == 1 else None
+    with writing_into(store, pictures):
+        _map_conditions(store, registry, resolved, chosen, run, pictures, config_dir, report)
     if not report["conditions"]:
         raise SoptaError(f"{directory}: no condition with high-level actions (name one)")
     if as_json:
@@ -126,3 +103,48 @@ def map_cli(
         if entry["picture"]:
             print(f"  picture: {entry['picture']}")
     return 0
+
+
+def _map_conditions(
+    store: ResultsStore,
+    registry: Registry,
+    resolved: dict[str, Any],
+    chosen: list[str],
+    run: int,
+    out: Path | None,
+    config_dir: Path,
+    report: dict[str, Any],
+) -> None:
+    """Size and picture of run ``run``'s map for each condition in ``chosen``, into report."""
+    models = build_models(registry)
+    for name in chosen:
+        agent = resolved[name]
+        map_file = store.run_dir(name, run) / "causal_map.npz"
+        if not store.run_done(name, run) or not map_file.is_file():
+            problem = store.run_problem(name, run) or "it saved no causal map"
+            raise SoptaError(f"{store.run_dir(name, run)}: no causal map to show ({problem})")
+        causal_map = load_causal_map(registry, map_file)
+        size = map_size(causal_map)
+        world = build_world(models.agent.model_validate(agent), registry, config_dir)
+        laws = [law["type"] for law in agent["actions"].get("laws", [])]
+        names = option_names(world.action_names, laws) if laws else list(world.action_names)
+        greedy_file = store.run_dir(name, run) / "greedy.json"
+        route = read_json(greedy_file).get("winners") if greedy_file.is_file() else None
+        target = (
+            out if out is not None else store.root / "figures" / f"causal_map_{name}_run-{run}.png"
+        )
+        target.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            plot_option_graph(
+                world,
+                causal_map,
+                names,
+                target,
+                title=f"{name} (run {run}): causal map of {size['executions']} executions, "
+                f"{size['states']} states; greedy route in gold",
+                route=route,
+            )
+            picture: str | None = str(target)
+        except NotImplementedError:
+            picture = None
+        report["conditions"][name] = {**size, "picture": picture}

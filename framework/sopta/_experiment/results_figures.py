@@ -31,13 +31,14 @@ def _returns_matrix(store: ResultsStore, condition: str) -> np.ndarray:
     return np.stack([r[:length] for r in rows])
 
 
-def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
-    """Figures 3, 4 and 5 into DIR/figures, from the store alone; returns the files written."""
+def draw_figures(store: ResultsStore, registry: Registry, out: Path | None = None) -> list[Path]:
+    """Figures 3, 4 and 5 and the option graph into ``out`` (default DIR/figures), from the
+    store alone; returns the files written."""
     from .._analysis.figures import plot_learning_curves, plot_prototypes
 
     meta = read_json(store.experiment_file)
-    figures = store.root / "figures"
-    figures.mkdir(exist_ok=True)
+    figures = Path(out) if out is not None else store.root / "figures"
+    figures.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
     conditions = [
         c for c in meta["config"]["conditions_resolved"] if (store.root / "conditions" / c).is_dir()
@@ -97,19 +98,19 @@ def draw_figures(store: ResultsStore, registry: Registry) -> list[Path]:
                 written.append(path)
             except NotImplementedError:
                 pass
-            graph = _draw_option_graph(store, registry, world, condition, agent_dict, greedy_file)
+            graph = _draw_option_graph(registry, world, condition, agent_dict, greedy_file, figures)
             if graph is not None:
                 written.append(graph)
     return written
 
 
 def _draw_option_graph(
-    store: ResultsStore,
     registry: Registry,
     world: World,
     condition: str,
     agent_dict: dict[str, Any],
     greedy_file: Path,
+    figures: Path,
 ) -> Path | None:
     """The option graph of the run Figure 5 shows, its greedy route highlighted (conditions
     with high-level actions whose run saved a causal map)."""
@@ -123,7 +124,7 @@ def _draw_option_graph(
     causal_map = load_causal_map(registry, map_file)
     names = sorted(set(greedy.get("options") or []), key=(greedy.get("options") or []).index)
     option_names = _option_names(world, agent_dict, names)
-    path = store.root / "figures" / f"option_graph_{condition}.png"
+    path = figures / f"option_graph_{condition}.png"
     try:
         plot_option_graph(
             world,
