@@ -79,3 +79,47 @@ def test_seeds_depend_only_on_base_seed_and_run() -> None:
     assert seeds_for(0, 3) == seeds_for(0, 3)
     assert seeds_for(0, 3) != seeds_for(0, 4) != seeds_for(1, 3)
     assert len(set(seeds_for(0, 0).values())) == 4
+
+
+class _OnlyOption1:
+    """An initiation rule that offers option 1 only of 4 (what Agent.initiation rules do)."""
+
+    def reset(self) -> None:
+        pass
+
+    def available(self, state: int) -> np.ndarray:
+        return np.array([False, True, False, False])
+
+    def update(self, state: int, option: int, next_state: int) -> None:
+        pass
+
+
+class _Stubborn(FakeLearner):
+    """Chooses its option whatever the state offers: a learner that breaks the contract."""
+
+    def _choice(self, state: sopta.State) -> int:
+        return self.action
+
+
+@pytest.mark.parametrize("learn", [True, False])
+def test_a_decision_outside_the_available_options_is_refused(learn: bool) -> None:
+    world = FakeWorld(length=10, goal=10, max_steps=50)
+    options = [sopta.PrimitiveOption(a, n) for a, n in enumerate(FakeWorld.action_names)]
+    features = FakeFeatureLearner.for_world(world, 5)
+    agent = Agent(world, features, _Stubborn(0), options, n_features=5)
+    agent.initiation = (_OnlyOption1(),)  # type: ignore[assignment]
+    call = "begin_episode" if learn else "greedy"
+    with pytest.raises(sopta.SoptaError, match=rf"learner _Stubborn\.{call} chose option 0 .*"):
+        run_episode(agent, np.random.default_rng(0), learn=learn)
+    # a learner that honours State.available runs
+    agent = Agent(world, features, FakeLearner(0), options, n_features=5)
+    agent.initiation = (_OnlyOption1(),)  # type: ignore[assignment]
+    assert run_episode(agent, np.random.default_rng(0), learn=learn).decisions >= 1
+
+
+def test_a_decision_that_is_no_option_index_is_refused() -> None:
+    options = [sopta.PrimitiveOption(a, n) for a, n in enumerate(FakeWorld.action_names)]
+    agent = make_agent(options)
+    agent.learner.action = 7  # type: ignore[attr-defined]
+    with pytest.raises(sopta.SoptaError, match=r"chose option 7, but there are 4 options"):
+        run_episode(agent, np.random.default_rng(0))

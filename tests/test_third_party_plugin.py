@@ -167,3 +167,22 @@ def test_disabling_autoload_hides_the_plugin(installed_plugin: Path) -> None:
         SOPTA_DISABLE_PLUGIN_AUTOLOAD="1",
     )
     assert explicit.stdout.strip() == "['fixed_steps']", explicit.stderr
+
+
+def test_the_guides_q_learning_bootstraps_over_the_offered_options_only() -> None:
+    """The guide's learner: after an option, the target is R + gamma^k max over the options
+    that the next state offers, not over all (an option ruled out there cannot be taken)."""
+    import numpy as np
+
+    import sopta
+
+    namespace: dict[str, object] = {"__name__": "guide_learner"}
+    exec(doc_blocks()[0]["sopta_gridroom/learner.py"], namespace)
+    learner = namespace["SMDPQLearning"](2, 2, alpha=1.0, gamma=1.0, epsilon=0.0, seed=0)  # type: ignore[operator]
+    learner.q[1] = [100.0, 5.0]  # option 0 is worth 100 in state 1, but state 1 rules it out
+    offered = np.array([False, True])
+    learner.begin_episode(sopta.State(0, np.zeros(0), None))
+    learner.step(1.0, 1, sopta.State(1, np.zeros(0), offered))
+    assert learner.q[0, learner.q[0].argmax()] == 1.0 + 5.0
+    learner.end_episode(1.0, 1, sopta.State(1, np.zeros(0), offered), terminated=False)
+    assert learner.q[1].tolist() == [100.0, 6.0]

@@ -207,6 +207,7 @@ def run_episode(
         rule.reset()
     state = agent.state(ctx)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
+    action = _decision(learner, "begin_episode" if learn else "greedy", action, state, options)
     decisions = 0
     while True:
         if starts is not None and chosen is not None:
@@ -230,6 +231,7 @@ def run_episode(
                 learner.end_episode(ctx.reward, ctx.steps, state, terminated=ctx.terminated)
             break
         action = learner.step(ctx.reward, ctx.steps, state) if learn else learner.greedy(state)
+        action = _decision(learner, "step" if learn else "greedy", action, state, options)
     if buffer is not None and agent.causal_map is not None:
         agent.causal_map.record(buffer.transitions())
     return EpisodeRecord(
@@ -246,3 +248,28 @@ def run_episode(
         option_names=chosen,
         winners=winners,
     )
+
+
+def _decision(
+    learner: Learner, call: str, action: object, state: State, options: list[Option]
+) -> int:
+    """The learner's decision, checked: an option index that the state offers. A learner that
+    chooses an option outside ``State.available`` (or no option at all) is refused, naming it,
+    instead of executing an option the initiation sets rule out."""
+    where = f"learner {type(learner).__name__}.{call}"
+    if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
+        raise SoptaError(f"{where} returned {action!r}: expected an option index (an int)")
+    index = int(action)
+    if not 0 <= index < len(options):
+        raise SoptaError(
+            f"{where} chose option {index}, but there are {len(options)} options "
+            f"(0..{len(options) - 1})"
+        )
+    if state.available is not None and not state.available[index]:
+        offered = ", ".join(str(i) for i in np.flatnonzero(state.available))
+        raise SoptaError(
+            f"{where} chose option {index} ({options[index].name!r}), which state "
+            f"{state.winner} does not offer (State.available: {offered}); a learner chooses "
+            "only among the available options"
+        )
+    return index
