@@ -52,7 +52,7 @@ def two_units(world: FakeWorld) -> FakeFeatureLearner:
 
 
 def position(ctx: OptionContext) -> float:
-    return float(ctx.world.pose[0])
+    return float(ctx.true_pose[0])
 
 
 # -- trajectory following ------------------------------------------------------------------
@@ -152,7 +152,7 @@ def test_hc_paper_rule_takes_flat_moves_until_its_cap() -> None:
     # turning leaves the corridor sensor unchanged: gradient exactly 0, not negative
     hc(stop_rule="negative", max_steps=9).run(ctx, AHEAD)
     assert ctx.steps == 9 and position(ctx) == 8.0
-    assert ctx.world.pose[2] != 0.0  # it turned
+    assert ctx.true_pose[2] != 0.0  # it turned
     ctx.begin_option()
     hc(stop_rule="negative", tolerance=0.0, max_steps=9).run(ctx, AHEAD)
     assert ctx.steps == 9

@@ -121,7 +121,7 @@ def test_sampled_mode_climbs_like_lookahead_and_pays_the_steps() -> None:
         ctx = context(world, features, float(start))
         HillClimbing(mode="sampled").run(ctx, AHEAD)
         assert ctx.peeks == 0
-        assert world.pose.tolist() == look.world.pose.tolist() or np.allclose(
+        assert world.pose.tolist() == look.true_pose.tolist() or np.allclose(
             world.pose,
             [float(look.trajectory[-1][0]), 0, 0],  # type: ignore[index]
         )

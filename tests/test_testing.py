@@ -259,7 +259,25 @@ def test_check_learner_catches(learner: type[FakeLearner], check: str, fragment:
 # -- control laws ---------------------------------------------------------------------------
 class BypassesContext(FakeControlLaw):
     def run(self, ctx: sopta.OptionContext, action: int) -> None:
-        ctx.world.move(action)
+        ctx._world.move(action)  # digs out the world the context keeps to itself
+        super().run(ctx, action)
+
+
+class PeeksUncounted(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        ctx._world.peek(action)  # a look-ahead past the counter
+        super().run(ctx, action)
+
+
+class ReadsThePose(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        if ctx.true_pose[0] >= 0.0:  # a privilege of diagnostics, not of a control law
+            super().run(ctx, action)
+
+
+class AsksTheWorld(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        ctx.world.pose  # noqa: B018  (what issue 18 found a hill climber could do)
         super().run(ctx, action)
 
 
@@ -286,6 +304,9 @@ class Wandering(FakeControlLaw):
     ("law", "check", "fragment"),
     [
         (BypassesContext, "check_control_law_acts_only_through_ctx_step", "{'move': 1}"),
+        (PeeksUncounted, "check_control_law_acts_only_through_ctx_step", "counted only 0"),
+        (ReadsThePose, "check_control_law_acts_only_through_ctx_step", "simulator's pose"),
+        (AsksTheWorld, "check_control_law_acts_only_through_ctx_step", "not its to read"),
         (IgnoresDone, "check_control_law_stops_when_the_episode_ends", "stepped after ctx.done"),
         (NeverStops, "check_control_law_terminates_on_its_own", "still running after 200"),
         (Wandering, "check_control_law_is_deterministic", "different paths"),
@@ -444,3 +465,20 @@ def test_a_registered_name_is_looked_up_in_the_registry() -> None:
     assert results[0].component == "sarsa_lambda"
     with pytest.raises(sopta.PluginError, match="unknown learner type 'nope'"):
         check_learner("nope")
+
+
+def test_the_context_hands_a_control_law_a_view_of_the_world() -> None:
+    """ctx.world has the primitives, the sensor, the inverses and a counted peek; not the pose,
+    nor step, move or place."""
+    world = FakeWorld(length=10, goal=10, max_steps=50)
+    features = FakeFeatureLearner.for_world(world, 5)
+    ctx = sopta.OptionContext(world, features, 1.0, world.reset(np.random.default_rng(0)))
+    view = ctx.world
+    assert view.action_names == tuple(world.action_names) and view.n_actions == world.n_actions
+    assert view.inverse_action(0) == world.inverse_action(0) and view.sensor is world.sensor
+    np.testing.assert_array_equal(view.peek(0), world.peek(0))
+    assert (ctx.peeks, ctx.episode_peeks) == (1, 1)  # through the view, counted
+    for name in ("pose", "step", "move", "place", "reset"):
+        with pytest.raises(AttributeError, match=f"ctx.world.{name}: a control law sees only"):
+            getattr(view, name)
+    np.testing.assert_array_equal(ctx.true_pose, world.pose)

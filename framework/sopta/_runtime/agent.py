@@ -141,7 +141,7 @@ class _TransitionBuffer:
         self.rows: list[tuple[int, int, int, int, float, float, float, float, bool, bool]] = []
 
     def add(self, state: int, option: int, ctx: OptionContext, reward: float) -> None:
-        x, y, theta = ctx.world.pose.tolist()
+        x, y, theta = ctx.true_pose.tolist()  # a diagnostic: where the option ended
         self.rows.append(
             (
                 state,

@@ -20,6 +20,7 @@ from .interfaces import FeatureLearner, FloatArray, PrimitiveTransitions, State,
 
 __all__ = [
     "ControlLaw",
+    "ControlLawWorld",
     "ControlLawOption",
     "LearnedControlLaw",
     "Option",
@@ -30,6 +31,50 @@ __all__ = [
 ]
 
 
+class ControlLawWorld:
+    """What a control law may know of the world through ``ctx.world``: its primitives and
+    sensor, which primitive undoes which, and a look-ahead that is counted.
+
+    A robot knows its own motion commands and sensor; it does not know its pose in the map,
+    and a look into the future (``peek``) is a privilege of the simulator that the episode
+    log counts. So the option context hands a control law this view, not the world:
+    ``ctx.world.peek(a)`` is ``ctx.peek(a)`` (counted), and the pose, ``step``, ``move``,
+    ``place`` and the rest are not there (a law acts through ``ctx.step``).
+    """
+
+    __slots__ = ("_ctx", "_world")
+
+    def __init__(self, ctx: OptionContext, world: World) -> None:
+        self._ctx = ctx
+        self._world = world
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return tuple(self._world.action_names)
+
+    @property
+    def n_actions(self) -> int:
+        return self._world.n_actions
+
+    @property
+    def sensor(self) -> Any:
+        return self._world.sensor
+
+    def inverse_action(self, action: int) -> int | None:
+        return self._world.inverse_action(action)
+
+    def peek(self, action: int) -> FloatArray:
+        """:meth:`OptionContext.peek`: counted like every look-ahead."""
+        return self._ctx.peek(action)
+
+    def __getattr__(self, name: str) -> Any:
+        raise AttributeError(
+            f"ctx.world.{name}: a control law sees only the world's action_names, n_actions, "
+            "sensor, inverse_action and peek (counted); it acts through ctx.step, and the "
+            "simulator's pose and the rest of the world are not its to read"
+        )
+
+
 class OptionContext:
     """The running state of an episode as seen from inside an option.
 
@@ -38,7 +83,9 @@ class OptionContext:
     task's termination: the goal test belongs to every primitive step, inside options too.
 
     Attributes (read them, do not assign):
-        world, features: the components.
+        world: what a control law may know of the world (:class:`ControlLawWorld`: its
+            primitives, sensor, inverse actions and a counted ``peek``), never the world.
+        features: the feature learner.
         observation: current sensation; winner: its winning unit.
         start_winner: the winner when the current option started.
         steps: primitive steps of the current option; reward: its discounted reward.
@@ -51,6 +98,7 @@ class OptionContext:
 
     __slots__ = (
         "_discount",
+        "_world",
         "collided",
         "collisions",
         "episode_peeks",
@@ -81,7 +129,8 @@ class OptionContext:
         record: bool = False,
         train_features: bool = False,
     ) -> None:
-        self.world = world
+        self._world = world
+        self.world = ControlLawWorld(self, world)
         self.features = features
         self.gamma = float(gamma)
         self.train_features = train_features
@@ -120,7 +169,7 @@ class OptionContext:
         """Take one primitive step; return True while the episode goes on."""
         if self.terminated or self.truncated:
             raise SoptaError("an option stepped after the episode ended")
-        result = self.world.step(action)
+        result = self._world.step(action)
         observation = result.observation
         self.observation = observation
         if self.train_features:
@@ -136,7 +185,7 @@ class OptionContext:
         self.terminated = result.terminated
         self.truncated = result.truncated
         if self.trajectory is not None:
-            self.trajectory.append(self.world.pose)
+            self.trajectory.append(self._world.pose)
         return not (result.terminated or result.truncated)
 
     def peek(self, action: int) -> FloatArray:
@@ -149,7 +198,14 @@ class OptionContext:
         """
         self.peeks += 1
         self.episode_peeks += 1
-        return self.world.peek(action)
+        return self._world.peek(action)
+
+    @property
+    def true_pose(self) -> FloatArray:
+        """The simulator's pose of the robot: a privilege for diagnostics and pictures (the
+        causal map's positions of states, recorded trajectories), which no robot has. No
+        control law or learner may read it; ``check_control_law`` fails a law that does."""
+        return self._world.pose
 
 
 class ControlLaw(ABC):

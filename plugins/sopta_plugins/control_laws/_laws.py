@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError, World
+from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError
 
 __all__ = ["HillClimbing", "TrajectoryFollowing", "activation_gradients"]
 
@@ -145,9 +145,9 @@ class HillClimbing(ControlLaw):
         threshold = self._threshold
         strict = self._strict
         accelerate = self.accelerate
-        inverse = _inverses(ctx.world) if self.mode == "sampled" else None
+        inverse = _inverses(ctx) if self.mode == "sampled" else None
         # the option's inverse primitive, never taken nor looked at (-1: none is excluded)
-        excluded = _inverses(ctx.world)[action] if self.forbid_inverse else -1
+        excluded = _inverses(ctx)[action] if self.forbid_inverse else -1
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
@@ -187,13 +187,15 @@ class HillClimbing(ControlLaw):
                 return
 
 
-def _inverses(world: World) -> tuple[int, ...]:
+def _inverses(ctx: OptionContext) -> tuple[int, ...]:
+    """Each primitive's inverse, from what the context tells a law of its world."""
+    world = ctx.world
     inverse = tuple(world.inverse_action(a) for a in range(world.n_actions))
     missing = [world.action_names[a] for a, inv in enumerate(inverse) if inv is None]
     if missing:
         raise SoptaError(
             f"hill_climbing mode 'sampled' needs every primitive to have an inverse, but "
-            f"{type(world).__name__} gives none for {', '.join(missing)} "
+            f"the world gives none for {', '.join(missing)} "
             "(World.inverse_action); use mode 'lookahead'"
         )
     return tuple(int(inv) for inv in inverse if inv is not None)

@@ -32,6 +32,7 @@ class _Watched(World):
 
     @property
     def pose(self) -> FloatArray:
+        self._count("pose")  # the simulator's pose: no law may read it
         return self.inner.pose
 
     def reset(self, rng: np.random.Generator, *, random_start: bool = False) -> FloatArray:
@@ -120,7 +121,21 @@ class _ControlLawChecks:
                 f"ControlLaw.run(ctx, {action}) stepped the world {steps} times but ctx.step "
                 f"only {ctx.steps} (act through ctx.step: it tracks reward, winner and the goal)",
             )
-            other = {k: v for k, v in watched.calls.items() if k not in ("step", "peek")}
+            peeks = watched.calls.get("peek", 0)
+            expect(
+                peeks == ctx.peeks,
+                f"ControlLaw.run(ctx, {action}) looked ahead {peeks} times but ctx.peek counted "
+                f"only {ctx.peeks} (look ahead through ctx.peek or ctx.world.peek, which count "
+                "every look-ahead; the episode log's peeks column must be honest)",
+            )
+            reads = watched.calls.get("pose", 0)
+            expect(
+                reads == 0,
+                f"ControlLaw.run(ctx, {action}) read the simulator's pose {reads} times (a "
+                "robot does not know its pose in the map: a law acts on its sensations, "
+                "ctx.observation and ctx.winner)",
+            )
+            other = {k: v for k, v in watched.calls.items() if k not in ("step", "peek", "pose")}
             expect(
                 not other,
                 f"ControlLaw.run(ctx, {action}) called {other} on the world (a law acts only "
