@@ -482,3 +482,32 @@ def test_the_context_hands_a_control_law_a_view_of_the_world() -> None:
         with pytest.raises(AttributeError, match=f"ctx.world.{name}: a control law sees only"):
             getattr(view, name)
     np.testing.assert_array_equal(ctx.true_pose, world.pose)
+
+
+def test_a_learner_whose_prototypes_are_real_samples_passes_the_kit() -> None:
+    """k-medoids: prototypes that are samples themselves. The default quantization_error and
+    winners measure distances exactly (not |x|^2 - 2 x.w + |w|^2, which put a sample 1e-7 away
+    from itself), so the kit's comparison with plain numpy holds."""
+    from sopta._kit.checks.feature_learner import default_samples
+
+    samples = default_samples(8, 400, 0) * 1000.0  # large ranges: the expansion cancels worst
+    medoids = samples[[0, 50, 100, 150, 200]]
+    learner = FakeFeatureLearner(medoids)
+    assert learner.quantization_error(medoids) == 0.0
+    assert learner.winners(medoids).tolist() == [0, 1, 2, 3, 4]
+    problems = failed(
+        check_feature_learner(
+            lambda ctx: FakeFeatureLearner(medoids), samples=samples, on_fail="return"
+        )
+    )
+    assert "check_feature_learner_queries_agree_with_numpy" not in problems, problems
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_checked_input_refuses_non_finite_values(bad: float) -> None:
+    x = np.ones(5)
+    x[3] = bad
+    with pytest.raises(sopta.SoptaError, match=r"som: input value 3 is .*NaN or infinite"):
+        sopta.checked_input(x, 5, "som")
+    # finite values whose sum would overflow are still finite
+    assert sopta.checked_input(np.full(5, 1e308), 5, "som") is not None

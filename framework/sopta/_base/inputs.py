@@ -15,10 +15,17 @@ __all__ = ["checked_input", "checked_samples"]
 
 
 def checked_input(x: Any, dim: int, who: str) -> FloatArray:
-    """``x`` as a contiguous float64 vector of length ``dim``, or a SoptaError naming ``who``."""
+    """``x`` as a contiguous, finite float64 vector of length ``dim``, or a SoptaError naming
+    ``who`` (and, for non-finite values, the first bad index)."""
     arr = np.ascontiguousarray(x, dtype=np.float64)
     if arr.shape != (dim,):
         raise SoptaError(f"{who}: expected an input of shape ({dim},), got {arr.shape}")
+    finite = np.isfinite(arr)
+    if not finite.all():
+        bad = int(np.flatnonzero(~finite)[0])
+        raise SoptaError(
+            f"{who}: input value {bad} is {arr[bad]} (NaN or infinite values are refused)"
+        )
     return arr
 
 

@@ -242,7 +242,7 @@ class FeatureLearner(ABC):
         """Mean distance from each sample (n, dim) to its winner's prototype."""
         samples = checked_samples(samples, self.dim, type(self).__name__)
         d2 = _squared_distances(samples, self.prototypes)
-        return float(np.sqrt(np.maximum(d2.min(axis=1), 0.0)).mean())
+        return float(np.sqrt(d2.min(axis=1)).mean())
 
     @abstractmethod
     def save(self, path: str | Path) -> None:
@@ -254,13 +254,22 @@ class FeatureLearner(ABC):
         """Read a learner written by ``save``; a foreign or corrupted file raises SoptaError."""
 
 
+#: floats one chunk of sample-prototype differences may hold (bounds the memory of the
+#: exact distances below)
+_CHUNK_FLOATS = 2_000_000
+
+
 def _squared_distances(samples: FloatArray, prototypes: FloatArray) -> FloatArray:
+    """``||x_i - w_j||^2`` from the differences themselves, not |x|^2 - 2 x.w + |w|^2: the
+    expansion cancels catastrophically, so a sample equal to a prototype came out 1e-7 away
+    (and a learner whose prototypes are real samples, k-medoids, failed the kit)."""
     samples = np.atleast_2d(samples)
-    return (
-        np.einsum("ij,ij->i", samples, samples)[:, None]
-        - 2.0 * samples @ prototypes.T
-        + np.einsum("ij,ij->i", prototypes, prototypes)[None, :]
-    )
+    out = np.empty((len(samples), len(prototypes)))
+    rows = max(1, _CHUNK_FLOATS // max(1, prototypes.size))
+    for start in range(0, len(samples), rows):
+        diff = samples[start : start + rows, None, :] - prototypes[None, :, :]
+        out[start : start + rows] = np.einsum("ijk,ijk->ij", diff, diff)
+    return out
 
 
 @dataclass(frozen=True, slots=True)
