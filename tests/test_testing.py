@@ -81,10 +81,30 @@ class CollisionNotUndone(FakeWorld):
         return self.observe(), collided
 
 
+class NoisyObserve(FakeWorld):
+    """Draws new sensor noise at every observe(), not once per pose change."""
+
+    def observe(self) -> np.ndarray:
+        return super().observe() + np.random.default_rng().normal(0.0, 0.01, self.sensor.size)
+
+
+class WrongInverse(FakeWorld):
+    def inverse_action(self, action: int) -> int:
+        return action  # ahead is not undone by ahead
+
+
+class InverseOutOfRange(FakeWorld):
+    def inverse_action(self, action: int) -> int:
+        return 7
+
+
 @pytest.mark.parametrize(
     ("world", "check", "fragment"),
     [
         (SharedObservation, "check_world_observations_are_fresh", "fresh array"),
+        (NoisyObserve, "check_world_observations_are_fresh", "gave two readings"),
+        (WrongInverse, "check_world_inverse_action_undoes", "inverse_action(0) = 0, but"),
+        (InverseOutOfRange, "check_world_inverse_action_undoes", "must be an action 0..3"),
         (PeekMoves, "check_world_peek_changes_nothing", "moved the robot"),
         (AcceptsAnyAction, "check_world_refuses_bad_actions", "World.step(4) was accepted"),
         (BothFlags, "check_world_step_fields", "both terminated and truncated"),
@@ -511,3 +531,15 @@ def test_checked_input_refuses_non_finite_values(bad: float) -> None:
         sopta.checked_input(x, 5, "som")
     # finite values whose sum would overflow are still finite
     assert sopta.checked_input(np.full(5, 1e308), 5, "som") is not None
+
+
+def test_check_world_checks_inverse_action_and_draw() -> None:
+    """laser_maze undoes each primitive with its inverse and draws its map; FakeWorld draws
+    none, and the kit says what that costs instead of passing in silence."""
+    statuses = {r.check: r for r in check_world("laser_maze", on_fail="return")}
+    assert statuses["check_world_inverse_action_undoes"].status == "passed"
+    assert statuses["check_world_draw"].status == "passed"
+    fake = {r.check: r for r in check_world(lambda ctx: FakeWorld(length=6), on_fail="return")}
+    assert fake["check_world_inverse_action_undoes"].status == "passed"
+    assert fake["check_world_draw"].status == "skipped"
+    assert "sopta map" in fake["check_world_draw"].message

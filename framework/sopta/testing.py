@@ -107,10 +107,12 @@ def check_world(
     on_fail: OnFail = "raise",
 ) -> list[CheckResult]:
     """Check a :class:`sopta.World`: attributes, ``reset`` (seeded), ``steps`` random steps
-    (Step fields, types, terminated xor truncated), fresh observations and pose copies,
-    ``peek`` changes nothing and equals what ``move`` then gives, ``move`` undoes collisions,
-    ``place`` / ``sample_free_pose``, ``coverage`` in [0, 1], bad actions raise SoptaError, and
-    ``render`` writes a PNG (with ``render=True``). ``deterministic=False`` skips the checks
+    (Step fields, types, terminated xor truncated), ``observe`` repeats the reading of the
+    current pose, fresh observations and pose copies, ``peek`` changes nothing and equals what
+    ``move`` then gives, ``move`` undoes collisions, ``place`` / ``sample_free_pose``,
+    ``coverage`` in [0, 1], ``inverse_action`` undoes each action it names, ``draw(ax)`` draws
+    the map (skipped, saying which pictures are lost, when not implemented), bad actions raise
+    SoptaError, and ``render`` writes a PNG (with ``render=True``). ``deterministic=False`` skips the checks
     that compare two runs (a world with sensor noise drawn from its own generator)."""
     make, name, _ = maker_for("world", world, config)
     checks = _world_checks(make, seed, steps, deterministic, render)

@@ -150,18 +150,32 @@ class _WorldChecks:
         world = self.fresh()
         observation = world.reset(self.rng())
         kept = world.observe().copy()
+        again = world.observe()
+        expect(
+            np.array_equal(again, kept),
+            "World.observe() called twice at one pose gave two readings (observe() repeats "
+            "the reading of the current pose: a noisy sensor draws its noise once per pose "
+            "change, so that step, observe and the winner agree)",
+        )
         observation += 1.0
         expect(
             np.array_equal(world.observe(), kept),
             "changing the array World.reset returned changed the world's later observations "
             "(return a fresh array)",
         )
-        seen = world.observe()
-        seen += 1.0
-        expect(np.array_equal(world.observe(), kept), "World.observe() returned a shared array")
+        again += 1.0
+        expect(
+            np.array_equal(world.observe(), kept),
+            "changing the array World.observe() returned changed the next reading (return a "
+            "fresh array)",
+        )
         peeked = world.peek(0)
         peeked += 1.0
-        expect(np.array_equal(world.observe(), kept), "World.peek() returned a shared array")
+        expect(
+            np.array_equal(world.observe(), kept),
+            "changing the array World.peek() returned changed the reading at the current pose "
+            "(return a fresh array)",
+        )
         pose = world.pose
         before = pose.copy()
         pose += 1.0
@@ -259,6 +273,79 @@ class _WorldChecks:
         more = world.coverage(np.concatenate([visited, visited]))
         expect(more == share, "World.coverage changed when the same positions were repeated")
 
+    def inverse_action_undoes(self) -> None:
+        """``inverse_action(a)`` is an action index or None, and where ``a`` moved the robot
+        without colliding, the inverse right after brings it back to the pose it left."""
+        world = self.fresh()
+        rng = self.rng()
+        inverses = [world.inverse_action(a) for a in range(world.n_actions)]
+        for action, inverse in enumerate(inverses):
+            expect(
+                inverse is None
+                or (
+                    isinstance(inverse, (int, np.integer))
+                    and not isinstance(inverse, bool)
+                    and 0 <= inverse < world.n_actions
+                ),
+                f"World.inverse_action({action}) must be an action 0..{world.n_actions - 1} or "
+                f"None; got {inverse!r}",
+            )
+        checked = 0
+        for _ in range(max(4, min(self.steps, 40))):
+            start = world.sample_free_pose(rng)
+            for action, inverse in enumerate(inverses):
+                if inverse is None:
+                    continue
+                world.place(start)
+                _, collided = world.move(action)
+                if collided or np.allclose(world.pose, start):
+                    continue
+                _, collided_back = world.move(int(inverse))
+                back = world.pose
+                gap = np.abs(back - start)
+                gap[2] = abs(float(np.angle(np.exp(1j * (back[2] - start[2])))))
+                expect(
+                    not collided_back and bool(np.all(gap <= 1e-6)),
+                    f"World.inverse_action({action}) = {inverse}, but from pose "
+                    f"{start.tolist()} move({action}) then move({inverse}) ended at "
+                    f"{back.tolist()}"
+                    + (" (the way back collided)" if collided_back else "")
+                    + " (the inverse must bring the robot back where the action moved it "
+                    "from; return None for an action that no primitive undoes)",
+                )
+                checked += 1
+        if not any(inverse is not None for inverse in inverses):
+            raise Skip(
+                "World.inverse_action gives None for every action (hill climbing's 'sampled' "
+                "mode and forbid_inverse cannot be used with this world)"
+            )
+        if checked == 0:
+            raise Skip("no action with an inverse moved the robot from the poses sampled")
+
+    def draw(self) -> None:
+        """``draw(ax)`` draws the map into a matplotlib Axes (Figure 5's option graph and
+        ``sopta map`` draw on it); a world without it gets no such figure, and is told so."""
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        world = self.fresh()
+        world.reset(self.rng())
+        figure, ax = plt.subplots()
+        try:
+            try:
+                world.draw(ax)
+            except NotImplementedError:
+                raise Skip(
+                    "World.draw(ax) is not implemented: the option graph and `sopta map` draw "
+                    "no picture for this world"
+                ) from None
+            drawn = len(ax.lines) + len(ax.patches) + len(ax.collections) + len(ax.images)
+            expect(drawn > 0, "World.draw(ax) drew nothing into the Axes")
+        finally:
+            plt.close(figure)
+
     def refuses_bad_actions(self) -> None:
         world = self.fresh()
         world.reset(self.rng())
@@ -309,6 +396,8 @@ def world_checks(
         ("check_world_move", c.move),
         ("check_world_place_then_observe", c.place_then_observe),
         ("check_world_coverage", c.coverage),
+        ("check_world_inverse_action_undoes", c.inverse_action_undoes),
+        ("check_world_draw", c.draw),
         ("check_world_refuses_bad_actions", c.refuses_bad_actions),
         ("check_world_render", c.render(render)),
     ]
