@@ -28,6 +28,7 @@ agent:
     units: 4
   actions: {type: options}
   learner: {type: fake_learner}
+  causal_map: null  # fake_plugin has none (plugins: refuses a left-out default silently)
 """
 
 
@@ -244,7 +245,8 @@ def test_warnings_point_at_the_users_config_not_framework_lines(tmp_path: Path) 
     config = tmp_path / "warns.yaml"
     config.write_text(
         f"extends: {ROOT / 'configs' / 'paper.yaml'}\n"
-        "plugins: [laser_maze, gng, control_laws, sarsa_lambda, local_runner, warning_plugin]\n"
+        "plugins: [laser_maze, gng, control_laws, sarsa_lambda, local_runner, causal_map,"
+        " warning_plugin]\n"
         "runs: 2\nepisodes: 1\nevaluation: {greedy: false}\n"
         "agent:\n  explorer: {type: warning_explorer}\n"
         "conditions: {primitive: {agent.actions.type: primitive}}\n"
@@ -292,12 +294,38 @@ def test_plugins_list_names_the_file_and_says_built_ins_must_be_listed(tmp_path:
     config.write_text(f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [qnet]\n")
     result = sopta("validate", str(config))
     assert result.returncode == 2
-    assert f"{ROOT / 'configs' / 'paper.yaml'}:" in result.stderr  # where the type is
-    assert f"({config}:2: plugins: [qnet] loads only the listed plugins" in result.stderr
-    assert "built-in ones (laser_maze, gng, sarsa_lambda, local_runner, ...) must be listed" in (
-        result.stderr
+    # every left-out plugin the config needs, at once, each with where it is needed
+    text = " ".join(result.stderr.split())
+    assert f"{config}:2: plugins: [qnet] leaves out 7 plugin(s) this config needs: " in text
+    for plugin in ("laser_maze", "random_walk", "gng", "control_laws", "sarsa_lambda"):
+        assert f"{plugin}: " in text
+    assert f"world 'laser_maze' ({ROOT / 'configs' / 'paper.yaml'}:" in text  # where the type is
+    assert "local_runner: runner 'local'" in text
+    assert "causal_map: causal_map 'transition_counts'" in text  # the default, not dropped
+    assert (
+        "plugins: [qnet, laser_maze, random_walk, gng, sarsa_lambda, control_laws, local_runner, "
+        "causal_map]" in text
     )
-    assert "world 'laser_maze' comes from the plugin 'laser_maze': add it" in result.stderr
+
+
+def test_a_plugins_list_that_leaves_out_the_causal_map_is_refused_not_silent(
+    tmp_path: Path,
+) -> None:
+    """plugins: without causal_map used to set agent.causal_map to null in silence (and
+    `sopta map` failed later); now the config says it (or lists the plugin)."""
+    listed = "laser_maze, random_walk, gng, control_laws, sarsa_lambda, local_runner"
+    config = tmp_path / "mine.yaml"
+    config.write_text(f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [{listed}]\n")
+    result = sopta("validate", str(config))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "leaves out 1 plugin(s) this config needs: causal_map:" in " ".join(
+        result.stderr.split()
+    )
+    config.write_text(
+        f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [{listed}]\n"
+        "agent: {causal_map: null}\n"
+    )
+    assert sopta("validate", str(config)).returncode == 0
 
 
 NO_LOADER_PLUGIN = """

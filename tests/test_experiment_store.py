@@ -24,6 +24,7 @@ agent:
   feature_learner: {type: fixed_prototypes, units: 4}
   actions: {type: options}
   learner: {type: fake_learner}
+  causal_map: null  # fake_plugin has none
 conditions:
   primitive: {agent.actions.type: primitive}
   options: {}

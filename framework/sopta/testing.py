@@ -112,8 +112,9 @@ def check_world(
     ``move`` then gives, ``move`` undoes collisions, ``place`` / ``sample_free_pose``,
     ``coverage`` in [0, 1], ``inverse_action`` undoes each action it names, ``draw(ax)`` draws
     the map (skipped, saying which pictures are lost, when not implemented), bad actions raise
-    SoptaError, and ``render`` writes a PNG (with ``render=True``). ``deterministic=False`` skips the checks
-    that compare two runs (a world with sensor noise drawn from its own generator)."""
+    SoptaError, and ``render`` writes a PNG (with ``render=True``). ``deterministic=False``
+    skips the checks that compare two runs (a world with sensor noise drawn from its own
+    generator)."""
     make, name, _ = maker_for("world", world, config)
     checks = _world_checks(make, seed, steps, deterministic, render)
     return run_checks(name, "World", checks, expected_failures=expected_failures, on_fail=on_fail)

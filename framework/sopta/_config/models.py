@@ -505,6 +505,43 @@ def _check_types(data: Any, registry: Registry, sources: SourceMap, fallback: st
             raise ConfigError(f"{where}: {dotted}.type: {problem}")
 
 
+def _components_named(data: Any, sources: SourceMap, fallback: str) -> list[tuple[str, str, str]]:
+    """(kind, name, where) of every component the experiment names, conditions included, and
+    the default causal map (``transition_counts``) unless ``agent.causal_map`` is set: with
+    ``plugins:``, each must come from a listed plugin."""
+    if not isinstance(data, dict):
+        return []
+    found: list[tuple[str, str, str]] = []
+
+    def add(path: tuple, kind: str, section: Any) -> None:
+        if isinstance(section, dict) and isinstance(section.get("type"), str):
+            where = sources.get((*path, "type"), sources.get(path, fallback))
+            found.append((kind, section["type"], f"{where}: {'.'.join(map(str, path))}"))
+
+    agents: list[tuple[tuple, Any]] = [(("agent",), data.get("agent"))]
+    conditions = data.get("conditions")
+    if isinstance(conditions, dict):
+        for name, condition in conditions.items():
+            if isinstance(condition, dict):
+                agents.append((("conditions", name, "agent"), condition.get("agent")))
+    sets_map = False
+    for prefix, agent in agents:
+        if not isinstance(agent, dict):
+            continue
+        for key in ("world", "explorer", "feature_learner", "learner", "causal_map"):
+            add((*prefix, key), key, agent.get(key))
+        sets_map = sets_map or "causal_map" in agent
+        actions = agent.get("actions")
+        if isinstance(actions, dict) and isinstance(actions.get("laws"), list):
+            for i, law in enumerate(actions["laws"]):
+                add((*prefix, "actions", "laws", i), "control_law", law)
+    add(("runner",), "runner", data.get("runner"))
+    if not sets_map:
+        where = sources.get(("plugins",), fallback)
+        found.append(("causal_map", "transition_counts", f"{where}: agent.causal_map's default"))
+    return found
+
+
 def _validate(model: type[BaseModel], data: Any, sources: SourceMap, fallback: str) -> Any:
     try:
         return model.model_validate(data)
@@ -541,6 +578,9 @@ def resolve(
             **data,
             "conditions": {k: v for k, v in data["conditions"].items() if v is not None},
         }
+    missing = registry.missing_plugins(_components_named(data, sources, origin))
+    if missing is not None:
+        raise ConfigError(f"{sources.get(('plugins',), origin)}: {missing}")
     _check_types(data, registry, sources, origin)
     config = _validate(models.experiment, data, sources, origin)
     if config.name is None:

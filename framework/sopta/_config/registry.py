@@ -304,6 +304,30 @@ class Registry:
             )
         return hint + "; or remove plugins: to load every installed plugin)"
 
+    def missing_plugins(self, needs: Sequence[tuple[str, str, str]]) -> str | None:
+        """With ``plugins:``, the plugins left out of the list that the config needs, all at
+        once: ``needs`` is (kind, name, where) for every component the config names. None
+        when the list has them all (or names that no installed plugin provides, which the
+        unknown-type message reports)."""
+        if self.selected is None:
+            return None
+        wanted: dict[str, list[str]] = {}
+        for kind, name, where in needs:
+            if name in self.components(kind):
+                continue
+            provider = _installed_provider(kind, name)
+            if provider is not None and provider not in self.selected:
+                wanted.setdefault(provider, []).append(f"{kind} {name!r} ({where})")
+        if not wanted:
+            return None
+        listed = ", ".join(self.selected) or "nothing"
+        needed = "; ".join(f"{plugin}: {', '.join(uses)}" for plugin, uses in wanted.items())
+        return (
+            f"plugins: [{listed}] leaves out {len(wanted)} plugin(s) this config needs: "
+            f"{needed}; list them all, plugins: [{', '.join([*self.selected, *wanted])}] (or "
+            "remove plugins: to load every installed plugin)"
+        )
+
     def build(self, kind: str, config: ComponentConfig, context: BuildContext | None = None) -> Any:
         """Construct the component named by ``config.type``."""
         name = getattr(config, "type", None)
