@@ -274,3 +274,22 @@ def test_the_benchmark_runs_and_returns_sane_records() -> None:
     assert all(r.value > 0 and r.spread is not None for r in records)
     assert records[0].baseline_value and records[0].baseline.startswith("minimal torch DQN")
     assert records[2].baseline is None  # the thread-count row states a rate, not a ratio
+
+
+@pytest.mark.parametrize("device", ["cuda", "nonsense:0"])
+def test_validate_builds_the_learner_and_refuses_a_device_it_cannot_use(
+    device: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """`sopta validate` builds the learner (at the features' largest size), so a device this
+    machine lacks is refused before any run, located in the config, not after exploration."""
+    import torch
+
+    from sopta._cli.main import main
+
+    if device == "cuda" and torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+    override = f"agent.learner={{type: qnet, device: '{device}'}}"
+    assert main(["validate", str(paper), "--set", override]) == 2
+    err = capsys.readouterr().err
+    assert "agent.learner: qnet: " in err and device in err and "Traceback" not in err

@@ -258,8 +258,9 @@ def _dispatch(args: argparse.Namespace) -> int:
 
 
 def _validate(files: Sequence[Path], overrides: Sequence[str]) -> int:
-    """Load each file and build what is cheap (worlds and their maps, explorers, feature
-    learners, control laws): a config that validates starts without a configuration error."""
+    """Load each file and build every component once (worlds and their maps, explorers,
+    feature learners, control laws, and the learner and causal map at the features' largest
+    size): a config that validates starts without a configuration error."""
     from .._config.models import load_experiment
     from .._experiment.preflight import check_experiment
 

@@ -7,8 +7,11 @@ inside a wall, a self-intersecting boundary in a map file) is reported as
 
     config-file:line: agent.world.start: detail
 
-before a results directory is touched, instead of as a traceback from a worker. The learner is
-not built: its table size depends on the features that exploration learns.
+before a results directory is touched, instead of as a traceback from a worker. The learner and
+the causal map are built too, at the largest size the features can reach (the feature
+learner's ``max_units`` states and features; the run builds them again at the learned size),
+so that a setting only they can judge (``qnet``'s ``device: cuda`` on a machine without CUDA)
+is refused by ``sopta validate``, not after exploration.
 
 :func:`input_digests` hashes every file a config refers to (``ComponentConfig.input_files``):
 the digests are part of the experiment's identity, so a results directory refuses to resume
@@ -29,6 +32,7 @@ from .._config.records import ComponentConfig
 from .._config.registry import Registry
 from .._config.safe_yaml import SourceMap
 from .._runtime.interfaces import BuildContext, World
+from .assembly import build_options
 from .store import file_sha256
 
 __all__ = ["check_experiment", "input_digests", "verify_input_digests"]
@@ -163,14 +167,28 @@ class _Checker:
         return len(values) <= 1
 
     def build(
-        self, name: str, kind: str, section: Any, path: tuple[str | int, ...], size: int | None
+        self,
+        name: str,
+        kind: str,
+        section: Any,
+        path: tuple[str | int, ...],
+        size: int | None,
+        *,
+        n_actions: int | None = None,
+        n_states: int | None = None,
     ) -> Any:
-        key = (kind, section.model_dump_json(), size)
+        key = (kind, section.model_dump_json(), size, n_actions, n_states)
         if key in self.built:
             return self.built[key]
         experiment = self.experiment
         sources = experiment.sources.get(name, {})
-        ctx = BuildContext(config_dir=experiment.config_dir, observation_size=size)
+        ctx = BuildContext(
+            config_dir=experiment.config_dir,
+            observation_size=size,
+            n_actions=n_actions,
+            n_states=n_states,
+            n_features=n_states,
+        )
         try:
             component = _build(
                 experiment.registry,
@@ -196,15 +214,35 @@ class _Checker:
             )
             raise ConfigError(f"{where}: agent.world: {agent.world.type!r} did not build a World")
         size = world.observation_size
-        for kind in ("explorer", "feature_learner"):
-            self.build(name, kind, getattr(agent, kind), ("agent", kind), size)
+        self.build(name, "explorer", agent.explorer, ("agent", "explorer"), size)
+        features = self.build(
+            name, "feature_learner", agent.feature_learner, ("agent", "feature_learner"), size
+        )
         for index, law in enumerate(getattr(agent.actions, "laws", None) or []):
             self.build(name, "control_law", law, ("agent", "actions", "laws", index), size)
+        # the learner (and the causal map) at the largest size the features can reach
+        n_states = int(getattr(features, "max_units", 0) or 0) or None
+        n_options = len(
+            build_options(agent, self.experiment.registry, world, self.experiment.config_dir)
+        )
+        for kind in ("learner", "causal_map"):
+            section = getattr(agent, kind, None)
+            if section is not None:
+                self.build(
+                    name,
+                    kind,
+                    section,
+                    ("agent", kind),
+                    size,
+                    n_actions=n_options,
+                    n_states=n_states,
+                )
 
 
 def check_experiment(experiment: ResolvedExperiment) -> None:
-    """Build each condition's world, explorer, feature learner and control laws; raise a
-    ConfigError (file:line: dotted.path: detail) for the first that refuses its config."""
+    """Build each condition's world, explorer, feature learner, control laws, learner and causal
+    map; raise a ConfigError (file:line: dotted.path: detail) for the first that refuses its
+    config."""
     checker = _Checker(experiment)
     for name, agent in experiment.conditions.items():
         checker.check(name, agent)
