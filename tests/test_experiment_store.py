@@ -146,3 +146,27 @@ def test_the_progress_display_reads_the_attempt_being_written(tmp_path: Path) ->
     assert len(store.read_episodes("options", 0, complete_only=False)["ret"]) == 3
     with pytest.raises(sopta.SoptaError, match="not complete"):
         store.read_episodes("options", 0)
+
+
+def test_atomic_writes_get_the_umask_mode_without_touching_the_umask(tmp_path: Path) -> None:
+    """A written file has 0o666 less the umask, like any new file, and the umask is never set
+    (os.umask is process-wide: toggling it to read it races with other threads' files)."""
+    import subprocess
+    import sys
+
+    code = (
+        "import os, sys\n"
+        "os.umask(0o027)\n"
+        "from sopta._base.state_io import atomic_write_bytes\n"
+        "def refuse(mask): raise AssertionError('os.umask was called')\n"
+        "os.umask = refuse\n"
+        "atomic_write_bytes(sys.argv[1], b'data')\n"
+        "print(oct(os.stat(sys.argv[1]).st_mode & 0o777))\n"
+    )
+    target = tmp_path / "sub" / "file.bin"
+    result = subprocess.run(
+        [sys.executable, "-c", code, str(target)], capture_output=True, text=True, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "0o640" and target.read_bytes() == b"data"
+    assert [p.name for p in target.parent.iterdir()] == ["file.bin"]  # no temporary left
