@@ -156,3 +156,31 @@ def test_the_agent_records_every_option_it_executes_in_the_real_world() -> None:
     # greedy episodes are evaluation, not experience: they are not recorded
     sopta.run_episode(agent, rng, learn=False)
     assert agent.causal_map.executions == sum(r.decisions for r in records)
+
+
+def test_load_causal_map_reads_the_file_once(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The results store's loader finds the plugin from the file's header and lets the
+    plugin's loader read the arrays: one read of the arrays, not two."""
+    from sopta._config.registry import get_registry
+    from sopta._experiment.jobs import load_causal_map
+
+    saved = TransitionCounts(n_states=3, n_options=2)
+    path = tmp_path / "causal_map.npz"
+    saved.save(path)
+    reads: list[object] = []
+    real = np.load
+
+    def counting(*args: object, **kwargs: object) -> object:
+        reads.append(args[0])
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(np, "load", counting)
+    loaded = load_causal_map(get_registry(), path)
+    assert isinstance(loaded, TransitionCounts) and len(reads) == 1
+    with pytest.raises(sopta.SoptaError, match="holds a"):
+        from sopta._base.state_io import save_state
+
+        save_state(tmp_path / "other.npz", kind="learner", name="x", arrays={})
+        load_causal_map(get_registry(), tmp_path / "other.npz")

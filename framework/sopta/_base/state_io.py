@@ -21,7 +21,14 @@ import numpy as np
 from .errors import SoptaError
 from .version import __version__
 
-__all__ = ["MAX_STATE_BYTES", "atomic_write_bytes", "load_state", "save_state", "state_int"]
+__all__ = [
+    "MAX_STATE_BYTES",
+    "atomic_write_bytes",
+    "load_state",
+    "save_state",
+    "state_component",
+    "state_int",
+]
 
 _FORMAT = "sopta-state-1"
 _META_KEY = "__sopta_meta__"
@@ -145,6 +152,29 @@ def load_state(
     meta["sopta_version"] = header.get("sopta_version")
     meta["sopta_component"] = header.get("name")
     return arrays, meta
+
+
+def state_component(path: str | Path, *, kind: str) -> str:
+    """The component name a state file of ``kind`` was written by, from its metadata alone
+    (the arrays are not read: the component's own loader reads them once)."""
+    path = Path(path)
+    if not path.is_file():
+        raise SoptaError(f"{path}: no such file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            header = _read_header(path, archive)
+    except SoptaError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        raise SoptaError(f"{path}: corrupted or not a sopta state file ({exc})") from None
+    if header.get("format") != _FORMAT:
+        raise SoptaError(f"{path}: not a sopta state file (format {header.get('format')!r})")
+    if header.get("kind") != kind:
+        raise SoptaError(f"{path}: holds a {header.get('kind')} state, expected a {kind}")
+    name = header.get("name")
+    if not isinstance(name, str):
+        raise SoptaError(f"{path}: metadata field 'name' is {name!r}, expected a component name")
+    return name
 
 
 def state_int(

@@ -372,11 +372,10 @@ def _load_laws(store: ResultsStore, job: TaskJob, options: list[Any]) -> dict[st
 
 def load_causal_map(registry: Registry, path: Path) -> Any:
     """Load a saved causal map with the loader of the plugin that wrote it."""
-    from .._base.state_io import load_state
+    from .._base.state_io import state_component
     from .._runtime.causal_map import CausalMap
 
-    _, meta = load_state(path, kind="causal_map")
-    name = str(meta["sopta_component"])
+    name = state_component(path, kind="causal_map")  # the header only: the loader reads once
     component = registry.get("causal_map", name)
     if component.spec.load is None:
         raise SoptaError(f"{path}: causal map {name!r} cannot be loaded (its plugin has no loader)")
