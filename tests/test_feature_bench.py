@@ -81,3 +81,25 @@ def test_without_minisom_the_som_baseline_is_its_numpy_reference(
     assert "numpy reference" in str(by_name["som partial_fit (10x10, 16-d)"].baseline)
     assert by_name["som winner(x) (100 units)"].baseline is None
     assert by_name["som quantization error"].baseline is None
+
+
+def test_no_built_in_plugin_imports_the_test_kit() -> None:
+    """sopta.testing (fakes and conformance checks) is for tests: a plugin that runs in
+    experiments and benchmarks does not depend on it."""
+    import ast
+    from pathlib import Path
+
+    plugins = Path(__file__).resolve().parents[1] / "plugins" / "sopta_plugins"
+    found = []
+    for path in sorted(plugins.rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = (
+                [alias.name for alias in node.names]
+                if isinstance(node, ast.Import)
+                else [node.module or ""]
+                if isinstance(node, ast.ImportFrom)
+                else []
+            )
+            if any(name == "sopta.testing" or name.startswith("sopta.testing.") for name in names):
+                found.append(f"{path.relative_to(plugins)}:{node.lineno}")
+    assert not found, found

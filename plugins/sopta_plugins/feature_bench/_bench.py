@@ -23,6 +23,7 @@ whether or not a target is met.
 
 from __future__ import annotations
 
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -30,7 +31,6 @@ import numpy as np
 import sopta
 from sopta import FloatArray, IntArray
 from sopta.bench import BenchRecord, Rate, measure, ratio_record
-from sopta.testing import RecordingFeatureLearner
 
 __all__ = ["collect_tmaze_scans", "measure_feature_learners", "run_features_benchmark"]
 
@@ -51,6 +51,40 @@ def _config(kind: str, name: str, **values: Any) -> sopta.ComponentConfig:
     return components[name].spec.config_model(**values)
 
 
+class _ScanRecorder(sopta.FeatureLearner):
+    """Keeps every scan the explorer feeds it and learns nothing: the walk's sensations, as the
+    real feature learners would see them (a plugin of its own, not the test kit's recorder)."""
+
+    def __init__(self, dim: int) -> None:
+        self.dim = dim
+        self.batches: list[FloatArray] = []
+
+    @property
+    def n_units(self) -> int:
+        return 0
+
+    @property
+    def max_units(self) -> int:
+        return 0
+
+    @property
+    def prototypes(self) -> FloatArray:
+        return np.zeros((0, self.dim))
+
+    def partial_fit(self, samples: FloatArray) -> None:
+        self.batches.append(sopta.checked_samples(samples, self.dim, "scan recorder").copy())
+
+    def winner(self, x: FloatArray) -> int:
+        raise sopta.SoptaError("the scan recorder has no units")
+
+    def save(self, path: str | Path) -> None:
+        raise sopta.SoptaError("the scan recorder cannot be saved")
+
+    @classmethod
+    def load(cls, path: str | Path) -> _ScanRecorder:
+        raise sopta.SoptaError("the scan recorder cannot be loaded")
+
+
 def collect_tmaze_scans(n: int, seed: int = 0) -> FloatArray:
     """The first ``n`` laser scans of a random walk (restarts every 500 steps) in the
     ``laser_maze`` T-maze, shape (n, beams)."""
@@ -59,7 +93,7 @@ def collect_tmaze_scans(n: int, seed: int = 0) -> FloatArray:
     explorer = registry.build(
         "explorer", _config("explorer", "random_walk", steps=n, restart_every=500, min_coverage=0)
     )
-    recorder = RecordingFeatureLearner(world.observation_size)
+    recorder = _ScanRecorder(world.observation_size)
     explorer.explore(world, recorder, np.random.default_rng(seed))
     return np.concatenate(recorder.batches)[:n]
 
