@@ -156,6 +156,14 @@ def test_schema_is_json_schema() -> None:
     assert {"runs", "episodes", "agent", "conditions"} <= set(schema["properties"])
 
 
+def test_bench_json_without_a_name_lists_the_benchmarks_as_json() -> None:
+    result = sopta("bench", "--json")
+    assert result.returncode == 0, result.stderr
+    listing = json.loads(result.stdout)["benchmarks"]
+    assert "agent" in {entry["name"] for entry in listing}
+    assert all(entry["description"] and entry["distribution"] for entry in listing)
+
+
 def test_unknown_benchmark_lists_the_known_ones() -> None:
     result = sopta("bench", "nope")
     assert result.returncode == 2

@@ -313,6 +313,17 @@ def _bench(name: str | None, as_json: bool, quick: bool) -> int:
 
     benchmarks = get_registry().benchmarks()
     if name is None:
+        if as_json:
+            listing = [
+                {
+                    "name": bench_name,
+                    "description": bench.spec.description,
+                    "distribution": bench.provider.distribution,
+                }
+                for bench_name, bench in benchmarks.items()
+            ]
+            print(json.dumps({"benchmarks": listing}, indent=2))
+            return 0
         for bench_name, bench in benchmarks.items():
             print(f"{bench_name:12s} {bench.spec.description}  [{bench.provider.distribution}]")
         return 0
