@@ -472,3 +472,18 @@ def test_runner_overrides_apply_to_the_runner_the_command_line_picked() -> None:
     with pytest.raises(SoptaError, match="name different runners"):
         runner_overrides("ray", ["runner.type=local"])
     assert runner_overrides(None, ["runs=2"]) == ["runs=2"]
+
+
+def test_a_run_without_a_terminal_prints_a_line_per_finished_job(
+    tmp_path: Path, good: Path
+) -> None:
+    """CI and nohup have no TTY: no live display, but one line per finished feature set and
+    run, so that a long run is not silent; --quiet silences them."""
+    result = sopta("run", str(good), "--out", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith("sopta: [")]
+    assert len(lines) == 4  # 2 feature sets, 2 runs
+    assert "sopta: [4/4] default run" in lines[-1] and "done" in lines[-1]
+    assert sum("feature set" in line for line in lines) == 2
+    quiet = sopta("run", str(good), "--out", str(tmp_path / "quiet"), "--quiet")
+    assert quiet.returncode == 0 and "sopta: [" not in quiet.stderr

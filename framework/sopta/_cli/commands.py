@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -33,7 +32,8 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     if getattr(args, "conditions", None):
         experiment = _select_conditions(experiment, args.conditions.split(","))
     out = args.out or Path("runs") / experiment.name
-    quiet = args.quiet or not sys.stderr.isatty()
+    # without a terminal the progress is a line per finished job (not the live display)
+    quiet = args.quiet
     summary = run_experiment(
         experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite
     )

@@ -234,15 +234,19 @@ def _run_locked(
     def checkpoint_wall() -> None:
         write_json(out / "progress.json", {"wall_s": previous_wall + time.perf_counter() - start})
 
+    jobs_total = len(feature_jobs) + len(task_jobs)
+
     def features_done(index: int, report: dict[str, Any]) -> None:
         job = feature_jobs[index]
         store.commit_features(job.feature_hash, job.feature_set, job.attempt, report)
         checkpoint_wall()
+        monitor.finished(f"feature set {job.feature_set} learned ({job.feature_hash})", jobs_total)
 
     def run_done(index: int, result: dict[str, Any]) -> None:
         job = task_jobs[index]
         store.commit_run(job.condition, job.run, job.attempt, result)
         checkpoint_wall()
+        monitor.finished(f"{job.condition} run {job.run} done", jobs_total)
 
     monitor.start()
     try:

@@ -13,7 +13,9 @@ __all__ = ["Progress"]
 
 
 class Progress:
-    """A live display fed by the episode logs on disk (works for any runner)."""
+    """A live display fed by the episode logs on disk (works for any runner); without a
+    terminal (CI, nohup, a pipe) one line per finished feature set and run instead, so that a
+    long run is never silent for minutes."""
 
     def __init__(
         self,
@@ -29,12 +31,21 @@ class Progress:
         self.runs = runs
         self.episodes = episodes
         self.enabled = enabled and sys.stderr.isatty()
+        #: no terminal, not quiet: a line per finished job
+        self.lines = enabled and not self.enabled
+        self._finished = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._message = ""
 
     def phase(self, message: str) -> None:
         self._message = message
+
+    def finished(self, what: str, total: int) -> None:
+        """A job finished: in line mode, say so (``[done/total] what``) on stderr."""
+        self._finished += 1
+        if self.lines:
+            print(f"sopta: [{self._finished}/{total}] {what}", file=sys.stderr, flush=True)
 
     def start(self) -> None:
         if self.enabled:
