@@ -487,3 +487,16 @@ def test_a_run_without_a_terminal_prints_a_line_per_finished_job(
     assert sum("feature set" in line for line in lines) == 2
     quiet = sopta("run", str(good), "--out", str(tmp_path / "quiet"), "--quiet")
     assert quiet.returncode == 0 and "sopta: [" not in quiet.stderr
+
+
+def test_tables_never_cut_a_name_on_a_narrow_terminal() -> None:
+    """`sopta plugins` on a 60-column terminal: every component name whole (a user copies it
+    into a config), the descriptions give way."""
+    env = {**os.environ, "PYTHONPATH": str(TESTS), "COLUMNS": "60"}
+    result = subprocess.run(
+        [SOPTA, "plugins"], capture_output=True, text=True, env=env, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    for name in ("trajectory_following", "learned_hill_climbing", "transition_counts"):
+        assert name in result.stdout, result.stdout
+    assert "feature_learner" in result.stdout and "laser_ma…" not in result.stdout

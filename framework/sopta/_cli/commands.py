@@ -257,8 +257,11 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
     from rich.markup import escape
     from rich.table import Table
 
+    from .tables import add_name_column
+
     table = Table(title="final return (mean over the last episodes of each run)")
-    columns = ("condition", "runs", "mean", "se", "95% CI", "final episodes at goal")
+    add_name_column(table, "condition", [row["condition"] for row in rows])
+    columns = ("runs", "mean", "se", "95% CI", "final episodes at goal")
     for column in (*columns, "greedy reaches goal"):
         table.add_column(column)
     for row in rows:
@@ -278,7 +281,9 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
     console.print(table)
     if pairs:
         poi_table = Table(title="probability of improvement P(A > B) over runs")
-        for column in ("A", "B", "P(A > B)", "95% CI"):
+        add_name_column(poi_table, "A", [pair["a"] for pair in pairs])
+        add_name_column(poi_table, "B", [pair["b"] for pair in pairs])
+        for column in ("P(A > B)", "95% CI"):
             poi_table.add_column(column)
         for pair in pairs:
             poi_table.add_row(

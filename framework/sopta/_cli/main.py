@@ -292,8 +292,14 @@ def _plugins(as_json: bool) -> int:
     from rich.console import Console
     from rich.table import Table
 
+    from .tables import add_name_column
+
     table = Table(title="sopta components")
-    for column in ("kind", "name", "provider", "version", "description"):
+    names = [f"{row['name']} (conflict)" if row["conflict"] else row["name"] for row in rows]
+    add_name_column(table, "kind", [row["kind"] for row in rows])
+    add_name_column(table, "name", names)
+    add_name_column(table, "provider", [row["provider"] for row in rows])
+    for column in ("version", "description"):
         table.add_column(column)
     for row in rows:
         name = f"{row['name']} (conflict)" if row["conflict"] else row["name"]
@@ -348,11 +354,14 @@ def _bench(name: str | None, as_json: bool, quick: bool) -> int:
     from rich.table import Table
 
     table = Table(title=f"sopta bench {name}" + (" (quick)" if quick else ""))
+    from .tables import add_name_column
+
     columns = ("name", "value", "spread", "unit", "baseline", "baseline value", "ratio")
     for column in columns:
-        table.add_column(
-            column, justify="left" if column in ("name", "unit", "baseline") else "right"
-        )
+        if column in ("name", "baseline"):
+            add_name_column(table, column, [str(getattr(r, column) or "") for r in records])
+        else:
+            table.add_column(column, justify="left" if column == "unit" else "right")
     for r in records:
         table.add_row(
             r.name,
