@@ -266,3 +266,22 @@ def test_a_condition_set_to_null_is_left_out(tmp_path: Path) -> None:
     child = tmp_path / "child.yaml"
     child.write_text("extends: base.yaml\nconditions:\n  primitive: null\n  fast: {}\n")
     assert list(load_experiment(child).conditions) == ["options", "fast"]
+
+
+def test_misspelt_keys_and_types_suggest_the_nearest_valid_name() -> None:
+    paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+    with pytest.raises(
+        sopta.ConfigError, match=r"agent\.learner\.lamda: unknown key .*did you mean 'lam'"
+    ):
+        load_experiment(paper, ["agent.learner.lamda=0.9"])
+    with pytest.raises(sopta.ConfigError, match=r"did you mean 'sarsa_lambda'\? known: "):
+        load_experiment(paper, ["agent.learner.type=sarsa_lamda"])
+    # nothing near: the section's keys instead
+    with pytest.raises(
+        sopta.ConfigError, match=r"agent\.feature_learner\.zzz: .*its keys: .*max_nodes"
+    ):
+        load_experiment(paper, ["agent.feature_learner.zzz=1"])
+    with pytest.raises(
+        sopta.ConfigError, match=r"plugin 'lasr_maze' .*did you mean 'laser_maze'\?"
+    ):
+        load_experiment(paper, ["plugins=[lasr_maze]"])

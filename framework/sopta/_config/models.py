@@ -28,7 +28,7 @@ from pydantic import BaseModel, Field, ValidationError, create_model
 
 from .._base.errors import ConfigError, PluginError
 from .records import ComponentConfig, ConfigModel
-from .registry import Registry, get_registry
+from .registry import Registry, did_you_mean, get_registry
 from .safe_yaml import SourceMap, load_yaml_file, parse_yaml_text
 
 __all__ = [
@@ -401,6 +401,42 @@ class ResolvedExperiment:
         return data
 
 
+def _section_model(model: Any, data: Any, path: Sequence[str | int]) -> Any:
+    """The config model of the section at ``path`` in ``data`` (for a union of component
+    configs: the one whose ``type`` the data names), or None when it cannot be told."""
+    node: Any = data
+    for part in path:
+        if isinstance(part, int):  # a list item: the model is the item model already
+            node = node[part] if isinstance(node, list) and part < len(node) else None
+            continue
+        fields = getattr(model, "model_fields", None)
+        if not fields or part not in fields:
+            return None
+        node = node.get(part) if isinstance(node, dict) else None
+        model = _model_for(fields[part].annotation, node)
+    return model
+
+
+def _model_for(annotation: Any, node: Any) -> Any:
+    import typing
+
+    stack, models = [annotation], []
+    while stack:
+        item = stack.pop()
+        if isinstance(item, type) and issubclass(item, BaseModel):
+            models.append(item)
+        else:
+            stack.extend(typing.get_args(item))
+    if len(models) == 1:
+        return models[0]
+    tag = node.get("type") if isinstance(node, dict) else None
+    for candidate in models:
+        field_ = candidate.model_fields.get("type")
+        if field_ is not None and field_.default == tag:
+            return candidate
+    return None
+
+
 def _format_errors(
     exc: ValidationError,
     data: Any,
@@ -408,6 +444,7 @@ def _format_errors(
     fallback: str = "",
     display_prefix: tuple[str, ...] = (),
     suffix: str = "",
+    model: Any = None,
 ) -> str:
     lines = []
     for error in exc.errors():
@@ -435,7 +472,16 @@ def _format_errors(
         dotted = ".".join(str(p) for p in (*display_prefix, *loc)) or "(top level)"
         message = error["msg"]
         if error["type"] == "extra_forbidden":
-            message = "unknown key (not a field of this section)"
+            section = _section_model(model, data, loc[:-1]) if loc else None
+            fields = [f for f in getattr(section, "model_fields", {}) if f != "type"]
+            guess = did_you_mean(str(loc[-1]), fields) if loc else ""
+            message = (
+                f"unknown key (not a field of this section; {guess.strip()})"
+                if guess
+                else ("unknown key (not a field of this section)")
+            )
+            if fields and not guess:
+                message += f"; its keys: {', '.join(fields)}"
         elif error["type"] in ("int_type", "float_type", "bool_type"):
             wanted = {
                 "int_type": "an integer",
@@ -451,7 +497,9 @@ def _format_errors(
         elif error["type"] == "union_tag_invalid":
             ctx = error.get("ctx", {})
             dotted += ".type"
-            message = f"unknown type {ctx.get('tag')!r}; known: {ctx.get('expected_tags')}"
+            tags = [t.strip(" '\"") for t in str(ctx.get("expected_tags", "")).split(",")]
+            guess = did_you_mean(str(ctx.get("tag")), tags)
+            message = f"unknown type {ctx.get('tag')!r}; {guess}known: {ctx.get('expected_tags')}"
         lines.append(f"{where}: {dotted}: {message}{suffix}")
     return "\n".join(lines)
 
@@ -546,7 +594,7 @@ def _validate(model: type[BaseModel], data: Any, sources: SourceMap, fallback: s
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(exc, data, sources, fallback)) from None
+        raise ConfigError(_format_errors(exc, data, sources, fallback, model=model)) from None
 
 
 def resolve(
@@ -622,7 +670,13 @@ def resolve(
             conditions[name] = models.agent.model_validate(merged)
         except ValidationError as exc:
             message = _format_errors(
-                exc, merged, agent_sources, where, ("agent",), f" (in condition {name!r})"
+                exc,
+                merged,
+                agent_sources,
+                where,
+                ("agent",),
+                f" (in condition {name!r})",
+                model=models.agent,
             )
             raise ConfigError(message) from None
     return ResolvedExperiment(

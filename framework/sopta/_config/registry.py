@@ -133,8 +133,8 @@ class Registry:
                         known = ", ".join(sorted(entry_points)) or "none"
                         raise PluginError(
                             f"plugin {name!r} is neither an installed sopta plugin "
-                            f"(known: {known}) nor an importable module: "
-                            f"{type(exc).__name__}: {exc}"
+                            f"{did_you_mean(name, entry_points)}(known: {known}) nor an "
+                            f"importable module: {type(exc).__name__}: {exc}"
                         ) from None
                     registry.register(module, name=name)
             return registry
@@ -282,7 +282,8 @@ class Registry:
         if conflict is not None:
             return conflict.message
         known = ", ".join(self.components(kind)) or "none"
-        message = f"unknown {kind} type {name!r}; known: {known}"
+        guess = did_you_mean(name, self.components(kind))
+        message = f"unknown {kind} type {name!r}; {guess}known: {known}"
         if self.selected is not None:
             message += self._selection_hint(kind, name)
         if self.failures:
@@ -417,6 +418,13 @@ def _check_hook_names(plugin: object, provider: Provider) -> None:
                 f"{provider}: {attribute} is not a sopta hook, so sopta would never call it; "
                 f"{suggestion}the hooks are {', '.join(hooks)}"
             )
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``"did you mean 'units'? "`` for the nearest of ``choices`` to a misspelt ``name`` (an
+    empty string when none is near)."""
+    guess = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
+    return f"did you mean {guess[0]!r}? " if guess else ""
 
 
 def _installed_provider(kind: str, name: str) -> str | None:
