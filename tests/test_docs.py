@@ -50,3 +50,24 @@ def test_no_doc_rests_on_evidence_outside_the_repository() -> None:
         if outside.search(line)
     ]
     assert not offending, "\n".join(offending)
+
+
+def test_the_configuration_reference_never_cuts_a_description() -> None:
+    """Each component's config docstring appears with its first paragraph whole, not its first
+    source line cut mid-sentence."""
+    from sopta._config.reference import first_paragraph
+    from sopta._config.registry import get_registry
+
+    reference = (ROOT / "docs" / "configuration.md").read_text(encoding="utf-8")
+    registry = get_registry()
+    checked = 0
+    for kind in ("world", "explorer", "feature_learner", "control_law", "learner"):
+        for component in registry.components(kind).values():
+            if component.provider.distribution != "sopta":
+                continue
+            paragraph = first_paragraph(component.spec.config_model.__doc__)
+            if paragraph and paragraph != component.spec.description:
+                assert paragraph in reference, paragraph
+                checked += 1
+    assert checked >= 3
+    assert first_paragraph("One line\n    wrapped here.\n\n    More.") == "One line wrapped here."

@@ -6,6 +6,7 @@ installed alongside would otherwise make the checked-in file depend on the machi
 
 from __future__ import annotations
 
+import inspect
 import json
 import sys
 from importlib import metadata
@@ -142,17 +143,28 @@ def configuration_markdown(registry: Registry | None = None) -> str:
         if not components:
             out += ["(none installed)", ""]
         for name, component in components.items():
-            doc = (component.spec.config_model.__doc__ or "").strip().splitlines()
+            doc = first_paragraph(component.spec.config_model.__doc__)
             out += [
                 f"### `{name}`",
                 "",
                 component.spec.description,
                 "",
-                *([doc[0], ""] if doc and doc[0] != component.spec.description else []),
+                *([doc, ""] if doc and doc != component.spec.description else []),
                 *_model_table(component.spec.config_model),
                 "",
             ]
     return "\n".join(out).rstrip() + "\n"
+
+
+def first_paragraph(doc: str | None) -> str:
+    """A docstring's first paragraph on one line: whole sentences, never its first line cut
+    where the source wrapped it."""
+    lines: list[str] = []
+    for line in inspect.cleandoc(doc or "").splitlines():
+        if not line.strip():
+            break
+        lines.append(line.strip())
+    return " ".join(lines)
 
 
 def write_configuration_docs(path: Path, *, check: bool = False) -> int:
