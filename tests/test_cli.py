@@ -500,3 +500,12 @@ def test_tables_never_cut_a_name_on_a_narrow_terminal() -> None:
     for name in ("trajectory_following", "learned_hill_climbing", "transition_counts"):
         assert name in result.stdout, result.stdout
     assert "feature_learner" in result.stdout and "laser_ma…" not in result.stdout
+
+
+@pytest.mark.parametrize("command", ["validate", "schema", "compare", "map"])
+def test_every_command_explains_itself_with_an_example(command: str) -> None:
+    result = sopta(command, "--help")
+    assert result.returncode == 0, result.stderr
+    description = result.stdout.split("\n\n")[1]
+    assert len(description.split()) >= 25, description  # more than a one-line help
+    assert "example" in result.stdout and f"sopta {command} " in result.stdout.split("example")[1]

@@ -48,6 +48,13 @@ class _HelpFormatter(argparse.RawDescriptionHelpFormatter):
         return text
 
 
+def _filled(text: str) -> str:
+    """A command's description wrapped for the terminal (its epilog keeps its own layout)."""
+    import textwrap
+
+    return textwrap.fill(text, 88)
+
+
 def _installed(kind: str) -> str:
     import warnings
 
@@ -111,8 +118,20 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress display")
 
-    validate = sub.add_parser("validate", help="validate config files (exit 0 only if all are)")
-    validate.add_argument("files", nargs="+", type=Path)
+    validate = sub.add_parser(
+        "validate",
+        help="validate config files (exit 0 only if all are)",
+        description=_filled(
+            "Load each config file (extends:, overrides) and build every component "
+            "once -- world and map, explorer, feature learner, control laws, learner, causal map "
+            "-- so that a config that validates starts without a configuration error. Each "
+            "error names the file, line and dotted key; nothing is written."
+        ),
+        epilog="examples:\n  sopta validate configs/paper.yaml configs/sopta.yaml\n"
+        "  sopta validate configs/paper.yaml --set agent.learner.type=qnet",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    validate.add_argument("files", nargs="+", type=Path, help="experiment config files")
     validate.add_argument(
         "--set",
         dest="overrides",
@@ -122,7 +141,17 @@ def _parser() -> argparse.ArgumentParser:
         help="dotted override applied to every file",
     )
 
-    sub.add_parser("schema", help="print the JSON Schema of experiment configs")
+    sub.add_parser(
+        "schema",
+        help="print the JSON Schema of experiment configs",
+        description=_filled(
+            "Print the JSON Schema of an experiment config for the plugins installed "
+            "now (editors use it to complete and check YAML); docs/configuration.md is its "
+            "readable form."
+        ),
+        epilog="example:\n  sopta schema > sopta.schema.json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
 
     plugins = sub.add_parser("plugins", help="list registered components per kind")
     plugins.add_argument("--json", action="store_true", help="print JSON")
@@ -136,9 +165,23 @@ def _parser() -> argparse.ArgumentParser:
     plot.add_argument("target", nargs="+", help="a results DIR, or: features FILE")
     plot.add_argument("--out", type=Path, help="output PNG (features) or directory")
 
-    compare = sub.add_parser("compare", help="compare conditions of finished experiments")
-    compare.add_argument("dirs", nargs="+", type=Path)
-    compare.add_argument("--json", action="store_true")
+    compare = sub.add_parser(
+        "compare",
+        help="compare conditions of finished experiments",
+        description=_filled(
+            "Read each results directory's summary.json: every condition's final "
+            "return (mean, standard error, 95% interval over its independent units: the runs, or "
+            "with feature_sets: K the K feature sets), and P(A > B) with a bootstrap interval for "
+            "every pair of conditions. Conditions are labelled NAME, EXPERIMENT/NAME with several "
+            "directories, or DIR/NAME when two experiments share a name; an interval that rests "
+            "on fewer than 5 independent units is flagged."
+        ),
+        epilog="examples:\n  sopta compare runs/paper\n"
+        "  sopta compare runs/paper runs/sopta --json",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    compare.add_argument("dirs", nargs="+", type=Path, help="results directories of sopta run")
+    compare.add_argument("--json", action="store_true", help="print JSON")
 
     inspect = sub.add_parser(
         "inspect", help="diagnose the runs of a results directory (goals, loops, options)"
@@ -158,7 +201,17 @@ def _parser() -> argparse.ArgumentParser:
     plan.add_argument("--json", action="store_true", help="print JSON")
 
     causal = sub.add_parser(
-        "map", help="a run's causal map: its size, and its picture on the world's map"
+        "map",
+        help="a run's causal map: its size, and its picture on the world's map",
+        description=_filled(
+            "For one run (--run, default 0) of each condition with high-level "
+            "actions: the size of the causal map it recorded (states, transitions, executions, "
+            "the share of deterministic (state, option) pairs) and its picture, the option graph "
+            "on the world's map with the greedy route, written to DIR/figures/ (taking DIR's "
+            "lock) or to --out."
+        ),
+        epilog="examples:\n  sopta map runs/sopta\n  sopta map runs/sopta --run 3 --out map.png",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     causal.add_argument("dir", type=Path, help="a results directory written by sopta run")
     causal.add_argument("--run", type=int, default=0, help="which run (default 0)")
