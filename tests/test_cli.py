@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -27,6 +28,7 @@ agent:
     units: 4
   actions: {type: options}
   learner: {type: fake_learner}
+  causal_map: null  # fake_plugin has none (plugins: refuses a left-out default silently)
 """
 
 
@@ -154,6 +156,14 @@ def test_schema_is_json_schema() -> None:
     assert {"runs", "episodes", "agent", "conditions"} <= set(schema["properties"])
 
 
+def test_bench_json_without_a_name_lists_the_benchmarks_as_json() -> None:
+    result = sopta("bench", "--json")
+    assert result.returncode == 0, result.stderr
+    listing = json.loads(result.stdout)["benchmarks"]
+    assert "agent" in {entry["name"] for entry in listing}
+    assert all(entry["description"] and entry["distribution"] for entry in listing)
+
+
 def test_unknown_benchmark_lists_the_known_ones() -> None:
     result = sopta("bench", "nope")
     assert result.returncode == 2
@@ -243,7 +253,8 @@ def test_warnings_point_at_the_users_config_not_framework_lines(tmp_path: Path) 
     config = tmp_path / "warns.yaml"
     config.write_text(
         f"extends: {ROOT / 'configs' / 'paper.yaml'}\n"
-        "plugins: [laser_maze, gng, control_laws, sarsa_lambda, local_runner, warning_plugin]\n"
+        "plugins: [laser_maze, gng, control_laws, sarsa_lambda, local_runner, causal_map,"
+        " warning_plugin]\n"
         "runs: 2\nepisodes: 1\nevaluation: {greedy: false}\n"
         "agent:\n  explorer: {type: warning_explorer}\n"
         "conditions: {primitive: {agent.actions.type: primitive}}\n"
@@ -291,12 +302,38 @@ def test_plugins_list_names_the_file_and_says_built_ins_must_be_listed(tmp_path:
     config.write_text(f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [qnet]\n")
     result = sopta("validate", str(config))
     assert result.returncode == 2
-    assert f"{ROOT / 'configs' / 'paper.yaml'}:" in result.stderr  # where the type is
-    assert f"({config}:2: plugins: [qnet] loads only the listed plugins" in result.stderr
-    assert "built-in ones (laser_maze, gng, sarsa_lambda, local_runner, ...) must be listed" in (
-        result.stderr
+    # every left-out plugin the config needs, at once, each with where it is needed
+    text = " ".join(result.stderr.split())
+    assert f"{config}:2: plugins: [qnet] leaves out 7 plugin(s) this config needs: " in text
+    for plugin in ("laser_maze", "random_walk", "gng", "control_laws", "sarsa_lambda"):
+        assert f"{plugin}: " in text
+    assert f"world 'laser_maze' ({ROOT / 'configs' / 'paper.yaml'}:" in text  # where the type is
+    assert "local_runner: runner 'local'" in text
+    assert "causal_map: causal_map 'transition_counts'" in text  # the default, not dropped
+    assert (
+        "plugins: [qnet, laser_maze, random_walk, gng, sarsa_lambda, control_laws, local_runner, "
+        "causal_map]" in text
     )
-    assert "world 'laser_maze' comes from the plugin 'laser_maze': add it" in result.stderr
+
+
+def test_a_plugins_list_that_leaves_out_the_causal_map_is_refused_not_silent(
+    tmp_path: Path,
+) -> None:
+    """plugins: without causal_map used to set agent.causal_map to null in silence (and
+    `sopta map` failed later); now the config says it (or lists the plugin)."""
+    listed = "laser_maze, random_walk, gng, control_laws, sarsa_lambda, local_runner"
+    config = tmp_path / "mine.yaml"
+    config.write_text(f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [{listed}]\n")
+    result = sopta("validate", str(config))
+    assert result.returncode == 2 and "Traceback" not in result.stderr
+    assert "leaves out 1 plugin(s) this config needs: causal_map:" in " ".join(
+        result.stderr.split()
+    )
+    config.write_text(
+        f"extends: {ROOT / 'configs' / 'paper.yaml'}\nplugins: [{listed}]\n"
+        "agent: {causal_map: null}\n"
+    )
+    assert sopta("validate", str(config)).returncode == 0
 
 
 NO_LOADER_PLUGIN = """
@@ -382,3 +419,93 @@ def test_bench_json_reports_the_spread_and_the_machine_load() -> None:
     for record in data["records"]:
         low, high = record["spread"]
         assert low <= record["value"] <= high and record["repeats"] >= 1
+
+
+def _summary(directory: Path, name: str, finals: list[float]) -> Path:
+    """A results directory's summary.json as the summary writes it (what compare reads)."""
+    directory.mkdir()
+    mean = float(np.mean(finals))
+    entry = {
+        "runs": len(finals),
+        "final_return": {"mean": mean, "se": 1.0, "ci95": [mean - 1, mean + 1]},
+        "final_returns": finals,
+        "final_goal_share": 0.0,
+        "greedy": {"reached_goal": None, "decisions_to_goal": None, "steps_to_goal": None},
+    }
+    summary = {"experiment": name, "wall_s": 1.0, "conditions": {"options": entry}}
+    (directory / "summary.json").write_text(json.dumps(summary))
+    return directory
+
+
+def test_compare_labels_experiments_of_one_name_by_directory(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    """Two experiments called "sopta": each keeps its own runs (5 against 2, 10 pairs), labelled
+    by its directory; the names that do not collide keep the experiment's name."""
+    from sopta._cli.main import main
+
+    a = _summary(tmp_path / "a", "sopta", [1.0, 2.0, 3.0, 4.0, 5.0])
+    b = _summary(tmp_path / "b", "sopta", [2.5, 3.5])
+    c = _summary(tmp_path / "c", "paper", [0.0, 0.5, 1.0, 1.5, 2.0])
+    assert main(["compare", str(a), str(b), str(c), "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    labels = [row["condition"] for row in data["conditions"]]
+    assert labels == [f"{a}/options", f"{b}/options", "paper/options"]
+    first = data["probability_of_improvement"][0]
+    assert (first["a"], first["b"]) == (f"{a}/options", f"{b}/options")
+    assert first["p"] == pytest.approx(5 / 10)  # 3, 4, 4, 5, 5 beat 2.5 or 3.5: 5 of 10 pairs
+    assert "rests on 2 independent unit(s)" in first["warning"]
+    assert main(["compare", str(a), str(a)]) == 2
+    assert "given more than once" in capsys.readouterr().err
+
+
+def test_runner_overrides_apply_to_the_runner_the_command_line_picked() -> None:
+    """`sopta run ... --runner ray runner.local_num_cpus=1` keeps the setting, and the ray
+    runner's model validates it as it does with `runner.type=ray`."""
+    from sopta import ConfigError, SoptaError
+    from sopta._cli.commands import runner_overrides
+    from sopta._config.models import load_experiment
+
+    paper = ROOT / "configs" / "paper.yaml"
+    picked = load_experiment(paper, runner_overrides("ray", ["runner.local_num_cpus=1"]))
+    assert picked.config.runner.type == "ray" and picked.config.runner.local_num_cpus == 1
+    with pytest.raises(ConfigError, match="num_cpus"):
+        load_experiment(paper, runner_overrides("ray", ["runner.num_cpus=-1"]))
+    with pytest.raises(SoptaError, match="name different runners"):
+        runner_overrides("ray", ["runner.type=local"])
+    assert runner_overrides(None, ["runs=2"]) == ["runs=2"]
+
+
+def test_a_run_without_a_terminal_prints_a_line_per_finished_job(
+    tmp_path: Path, good: Path
+) -> None:
+    """CI and nohup have no TTY: no live display, but one line per finished feature set and
+    run, so that a long run is not silent; --quiet silences them."""
+    result = sopta("run", str(good), "--out", str(tmp_path / "out"))
+    assert result.returncode == 0, result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.startswith("sopta: [")]
+    assert len(lines) == 4  # 2 feature sets, 2 runs
+    assert "sopta: [4/4] default run" in lines[-1] and "done" in lines[-1]
+    assert sum("feature set" in line for line in lines) == 2
+    quiet = sopta("run", str(good), "--out", str(tmp_path / "quiet"), "--quiet")
+    assert quiet.returncode == 0 and "sopta: [" not in quiet.stderr
+
+
+def test_tables_never_cut_a_name_on_a_narrow_terminal() -> None:
+    """`sopta plugins` on a 60-column terminal: every component name whole (a user copies it
+    into a config), the descriptions give way."""
+    env = {**os.environ, "PYTHONPATH": str(TESTS), "COLUMNS": "60"}
+    result = subprocess.run(
+        [SOPTA, "plugins"], capture_output=True, text=True, env=env, check=False
+    )
+    assert result.returncode == 0, result.stderr
+    for name in ("trajectory_following", "learned_hill_climbing", "transition_counts"):
+        assert name in result.stdout, result.stdout
+    assert "feature_learner" in result.stdout and "laser_ma…" not in result.stdout
+
+
+@pytest.mark.parametrize("command", ["validate", "schema", "compare", "map"])
+def test_every_command_explains_itself_with_an_example(command: str) -> None:
+    result = sopta(command, "--help")
+    assert result.returncode == 0, result.stderr
+    description = result.stdout.split("\n\n")[1]
+    assert len(description.split()) >= 25, description  # more than a one-line help
+    assert "example" in result.stdout and f"sopta {command} " in result.stdout.split("example")[1]

@@ -351,3 +351,22 @@ def test_option_names_use_the_laws_short_names() -> None:
 
     names = option_names(["ahead"], ["wall_following", "stop"], {"wall_following": "wf"})
     assert names == ["wf-ahead-then-stop"]
+
+
+def test_misspelt_keys_and_types_suggest_the_nearest_valid_name() -> None:
+    paper = Path(__file__).resolve().parents[1] / "configs" / "paper.yaml"
+    with pytest.raises(
+        sopta.ConfigError, match=r"agent\.learner\.lamda: unknown key .*did you mean 'lam'"
+    ):
+        load_experiment(paper, ["agent.learner.lamda=0.9"])
+    with pytest.raises(sopta.ConfigError, match=r"did you mean 'sarsa_lambda'\? known: "):
+        load_experiment(paper, ["agent.learner.type=sarsa_lamda"])
+    # nothing near: the section's keys instead
+    with pytest.raises(
+        sopta.ConfigError, match=r"agent\.feature_learner\.zzz: .*its keys: .*max_nodes"
+    ):
+        load_experiment(paper, ["agent.feature_learner.zzz=1"])
+    with pytest.raises(
+        sopta.ConfigError, match=r"plugin 'lasr_maze' .*did you mean 'laser_maze'\?"
+    ):
+        load_experiment(paper, ["plugins=[lasr_maze]"])

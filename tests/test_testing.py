@@ -149,10 +149,30 @@ def test_check_world_catches_a_goal_that_does_not_move(
     assert fragment in problems["check_world_goal"]
 
 
+class NoisyObserve(FakeWorld):
+    """Draws new sensor noise at every observe(), not once per pose change."""
+
+    def observe(self) -> np.ndarray:
+        return super().observe() + np.random.default_rng().normal(0.0, 0.01, self.sensor.size)
+
+
+class WrongInverse(FakeWorld):
+    def inverse_action(self, action: int) -> int:
+        return action  # ahead is not undone by ahead
+
+
+class InverseOutOfRange(FakeWorld):
+    def inverse_action(self, action: int) -> int:
+        return 7
+
+
 @pytest.mark.parametrize(
     ("world", "check", "fragment"),
     [
         (SharedObservation, "check_world_observations_are_fresh", "fresh array"),
+        (NoisyObserve, "check_world_observations_are_fresh", "gave two readings"),
+        (WrongInverse, "check_world_inverse_action_undoes", "inverse_action(0) = 0, but"),
+        (InverseOutOfRange, "check_world_inverse_action_undoes", "must be an action 0..3"),
         (PeekMoves, "check_world_peek_changes_nothing", "moved the robot"),
         (AcceptsAnyAction, "check_world_refuses_bad_actions", "World.step(4) was accepted"),
         (BothFlags, "check_world_step_fields", "both terminated and truncated"),
@@ -327,7 +347,25 @@ def test_check_learner_catches(learner: type[FakeLearner], check: str, fragment:
 # -- control laws ---------------------------------------------------------------------------
 class BypassesContext(FakeControlLaw):
     def run(self, ctx: sopta.OptionContext, action: int) -> None:
-        ctx.world.move(action)
+        ctx._world.move(action)  # digs out the world the context keeps to itself
+        super().run(ctx, action)
+
+
+class PeeksUncounted(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        ctx._world.peek(action)  # a look-ahead past the counter
+        super().run(ctx, action)
+
+
+class ReadsThePose(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        if ctx.true_pose[0] >= 0.0:  # a privilege of diagnostics, not of a control law
+            super().run(ctx, action)
+
+
+class AsksTheWorld(FakeControlLaw):
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        ctx.world.pose  # noqa: B018  (what issue 18 found a hill climber could do)
         super().run(ctx, action)
 
 
@@ -354,6 +392,9 @@ class Wandering(FakeControlLaw):
     ("law", "check", "fragment"),
     [
         (BypassesContext, "check_control_law_acts_only_through_ctx_step", "{'move': 1}"),
+        (PeeksUncounted, "check_control_law_acts_only_through_ctx_step", "counted only 0"),
+        (ReadsThePose, "check_control_law_acts_only_through_ctx_step", "simulator's pose"),
+        (AsksTheWorld, "check_control_law_acts_only_through_ctx_step", "not its to read"),
         (IgnoresDone, "check_control_law_stops_when_the_episode_ends", "stepped after ctx.done"),
         (NeverStops, "check_control_law_terminates_on_its_own", "still running after 200"),
         (Wandering, "check_control_law_is_deterministic", "different paths"),
@@ -660,3 +701,61 @@ def test_conformance_checks_refuse_an_unknown_kind_and_unknown_expected_failures
         parametrize_with_checks([check_world])  # type: ignore[list-item]
     with pytest.raises(ValueError, match="no checks"):
         parametrize_with_checks([])
+
+
+def test_the_context_hands_a_control_law_a_view_of_the_world() -> None:
+    """ctx.world has the primitives, the sensor, the inverses and a counted peek; not the pose,
+    nor step, move or place."""
+    world = FakeWorld(length=10, goal=10, max_steps=50)
+    features = FakeFeatureLearner.for_world(world, 5)
+    ctx = sopta.OptionContext(world, features, 1.0, world.reset(np.random.default_rng(0)))
+    view = ctx.world
+    assert view.action_names == tuple(world.action_names) and view.n_actions == world.n_actions
+    assert view.inverse_action(0) == world.inverse_action(0) and view.sensor is world.sensor
+    np.testing.assert_array_equal(view.peek(0), world.peek(0))
+    assert (ctx.peeks, ctx.episode_peeks) == (1, 1)  # through the view, counted
+    for name in ("pose", "step", "move", "place", "reset"):
+        with pytest.raises(AttributeError, match=f"ctx.world.{name}: a control law sees only"):
+            getattr(view, name)
+    np.testing.assert_array_equal(ctx.true_pose, world.pose)
+
+
+def test_a_learner_whose_prototypes_are_real_samples_passes_the_kit() -> None:
+    """k-medoids: prototypes that are samples themselves. The default quantization_error and
+    winners measure distances exactly (not |x|^2 - 2 x.w + |w|^2, which put a sample 1e-7 away
+    from itself), so the kit's comparison with plain numpy holds."""
+    from sopta._kit.checks.feature_learner import default_samples
+
+    samples = default_samples(8, 400, 0) * 1000.0  # large ranges: the expansion cancels worst
+    medoids = samples[[0, 50, 100, 150, 200]]
+    learner = FakeFeatureLearner(medoids)
+    assert learner.quantization_error(medoids) == 0.0
+    assert learner.winners(medoids).tolist() == [0, 1, 2, 3, 4]
+    problems = failed(
+        check_feature_learner(
+            lambda ctx: FakeFeatureLearner(medoids), samples=samples, on_fail="return"
+        )
+    )
+    assert "check_feature_learner_queries_agree_with_numpy" not in problems, problems
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_checked_input_refuses_non_finite_values(bad: float) -> None:
+    x = np.ones(5)
+    x[3] = bad
+    with pytest.raises(sopta.SoptaError, match=r"som: input value 3 is .*NaN or infinite"):
+        sopta.checked_input(x, 5, "som")
+    # finite values whose sum would overflow are still finite
+    assert sopta.checked_input(np.full(5, 1e308), 5, "som") is not None
+
+
+def test_check_world_checks_inverse_action_and_draw() -> None:
+    """laser_maze undoes each primitive with its inverse and draws its map; FakeWorld draws
+    none, and the kit says what that costs instead of passing in silence."""
+    statuses = {r.check: r for r in check_world("laser_maze", on_fail="return")}
+    assert statuses["check_world_inverse_action_undoes"].status == "passed"
+    assert statuses["check_world_draw"].status == "passed"
+    fake = {r.check: r for r in check_world(lambda ctx: FakeWorld(length=6), on_fail="return")}
+    assert fake["check_world_inverse_action_undoes"].status == "passed"
+    assert fake["check_world_draw"].status == "skipped"
+    assert "sopta map" in fake["check_world_draw"].message

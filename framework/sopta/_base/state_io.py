@@ -10,7 +10,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import secrets
 import zipfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -21,7 +21,14 @@ import numpy as np
 from .errors import SoptaError
 from .version import __version__
 
-__all__ = ["MAX_STATE_BYTES", "atomic_write_bytes", "load_state", "save_state", "state_int"]
+__all__ = [
+    "MAX_STATE_BYTES",
+    "atomic_write_bytes",
+    "load_state",
+    "save_state",
+    "state_component",
+    "state_int",
+]
 
 _FORMAT = "sopta-state-1"
 _META_KEY = "__sopta_meta__"
@@ -36,20 +43,31 @@ def atomic_write_bytes(path: str | Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that readers see the old file or the new one, never a part."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    fd, tmp = _new_temporary(path)
     try:
         with os.fdopen(fd, "wb") as handle:
             handle.write(data)
             handle.flush()
             os.fsync(handle.fileno())
-        # mkstemp creates owner-only files; results are meant to be shared like any file
-        umask = os.umask(0)
-        os.umask(umask)
-        os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
         raise
+
+
+def _new_temporary(path: Path) -> tuple[int, str]:
+    """A new, exclusively created temporary file beside ``path``, with the mode any new file
+    gets (0o666 less the umask, applied by the OS). Not mkstemp, which makes owner-only files
+    (results are meant to be shared like any file), and not reading the umask with
+    ``os.umask``, which sets it process-wide for a moment and races with other threads."""
+    for _ in range(100):
+        tmp = str(path.parent / f".{path.name}.{secrets.token_hex(6)}.tmp")
+        try:
+            flags = os.O_WRONLY | os.O_CREAT | os.O_EXCL | getattr(os, "O_BINARY", 0)
+            return os.open(tmp, flags, 0o666), tmp
+        except FileExistsError:
+            continue
+    raise SoptaError(f"{path.parent}: cannot create a temporary file beside {path.name}")
 
 
 def save_state(
@@ -134,6 +152,29 @@ def load_state(
     meta["sopta_version"] = header.get("sopta_version")
     meta["sopta_component"] = header.get("name")
     return arrays, meta
+
+
+def state_component(path: str | Path, *, kind: str) -> str:
+    """The component name a state file of ``kind`` was written by, from its metadata alone
+    (the arrays are not read: the component's own loader reads them once)."""
+    path = Path(path)
+    if not path.is_file():
+        raise SoptaError(f"{path}: no such file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            header = _read_header(path, archive)
+    except SoptaError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
+        raise SoptaError(f"{path}: corrupted or not a sopta state file ({exc})") from None
+    if header.get("format") != _FORMAT:
+        raise SoptaError(f"{path}: not a sopta state file (format {header.get('format')!r})")
+    if header.get("kind") != kind:
+        raise SoptaError(f"{path}: holds a {header.get('kind')} state, expected a {kind}")
+    name = header.get("name")
+    if not isinstance(name, str):
+        raise SoptaError(f"{path}: metadata field 'name' is {name!r}, expected a component name")
+    return name
 
 
 def state_int(

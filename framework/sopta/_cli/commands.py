@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -20,14 +19,13 @@ from .._experiment.results_figures import draw_figures
 from .._experiment.store import ResultsStore, read_json
 from .._experiment.summary import format_summary
 from .._experiment.summary_check import check_summary
+from .writing import writing_into
 
-__all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli"]
+__all__ = ["compare_cli", "compare_runs", "plot_cli", "run_experiment_cli", "runner_overrides"]
 
 
 def run_experiment_cli(args: argparse.Namespace) -> int:
-    overrides = list(args.overrides)
-    if args.runner:
-        overrides.append(f"runner.type={args.runner}")
+    overrides = runner_overrides(args.runner, list(args.overrides))
     if args.workers is not None:
         overrides += _workers_overrides(args.config, overrides, args.workers)
     point_warnings_at(str(args.config))
@@ -35,13 +33,31 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     if getattr(args, "conditions", None):
         experiment = _select_conditions(experiment, args.conditions.split(","))
     out = args.out or Path("runs") / experiment.name
-    quiet = args.quiet or not sys.stderr.isatty()
+    # without a terminal the progress is a line per finished job (not the live display)
+    quiet = args.quiet
     summary = run_experiment(
         experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite
     )
     print(format_summary(summary))
     print(f"results in {out} (summary.json, figures/)")
     return 0
+
+
+def runner_overrides(runner: str | None, overrides: list[str]) -> list[str]:
+    """The overrides of ``sopta run --runner NAME KEY=VALUE...``: the runner the command line
+    picked comes first, so that every ``runner.*`` override applies to it and is validated by
+    its model (after them, ``runner.type=NAME`` would replace the section and drop them). A
+    ``runner.type=`` override that names another runner contradicts ``--runner``."""
+    if not runner:
+        return overrides
+    for assignment in overrides:
+        key, _, value = assignment.partition("=")
+        if key.strip() == "runner.type" and value.strip() != runner:
+            raise SoptaError(
+                f"--runner {runner} and the override {assignment!r} name different runners: "
+                "give one"
+            )
+    return [f"runner.type={runner}", *overrides]
 
 
 def _workers_overrides(config: Path, overrides: list[str], workers: int) -> list[str]:
@@ -98,8 +114,11 @@ def plot_cli(target: Sequence[str], out: Path | None) -> int:
     for item in target:
         store = ResultsStore(Path(item))
         plugins = store.read_experiment()["config"].get("plugins")
-        for path in draw_figures(store, get_registry(plugins)):
-            print(path)
+        # --out: there (one sub-directory per results directory when there are several)
+        figures = None if out is None else (out if len(target) == 1 else out / Path(item).name)
+        with writing_into(store, figures):
+            for path in draw_figures(store, get_registry(plugins), figures):
+                print(path)
     return 0
 
 
@@ -141,18 +160,24 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
     """The data of ``sopta compare``: each condition's final return (mean, se, ci95), runs and
     greedy statistics (followed, for ``feature_sets: K``, by one row per feature set, marked with
     its ``feature_set``), and the probability of improvement of every pair of conditions."""
-    from .._analysis.stats import probability_of_improvement
+    from .._analysis.stats import MIN_UNITS, probability_of_improvement
 
     rows: list[dict[str, Any]] = []
     finals: dict[str, np.ndarray] = {}
+    clusters: dict[str, int | None] = {}
+    summaries = []
     for directory in dirs:
         summary_file = directory / "summary.json"
         if not summary_file.is_file():
             raise SoptaError(f"{directory}: no summary.json (run not finished?)")
-        summary = check_summary(summary_file, read_json(summary_file))
+        summaries.append(check_summary(summary_file, read_json(summary_file)))
+    for summary, prefix in zip(summaries, _prefixes(dirs, summaries), strict=True):
         for name, cond in summary["conditions"].items():
-            label = name if len(dirs) == 1 else f"{summary['experiment']}/{name}"
+            label = name if prefix is None else f"{prefix}/{name}"
             finals[label] = np.array(cond["final_returns"])
+            # with feature_sets: K the runs that share a feature set are not independent
+            over = cond.get("interval_over", "runs")
+            clusters[label] = cond.get("independent_units") if over == "feature sets" else None
             rows.append(
                 {
                     "condition": label,
@@ -161,6 +186,8 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
                     "runs": cond["runs"],
                     "final_goal_share": cond.get("final_goal_share"),
                     "greedy": cond["greedy"],
+                    "interval_over": over,
+                    **({"warning": cond["warning"]} if cond.get("warning") else {}),
                 }
             )
             for k, entry in cond.get("feature_sets", {}).items():
@@ -178,9 +205,41 @@ def compare_runs(dirs: Sequence[Path]) -> dict[str, Any]:
     labels = list(finals)
     for i, a in enumerate(labels):
         for b in labels[i + 1 :]:
-            poi = probability_of_improvement(finals[a], finals[b], reps=2000, seed=0)
-            pairs.append({"a": a, "b": b, **poi})
+            poi = probability_of_improvement(
+                finals[a],
+                finals[b],
+                reps=2000,
+                seed=0,
+                x_clusters=clusters[a],
+                y_clusters=clusters[b],
+            )
+            pair: dict[str, Any] = {"a": a, "b": b, **poi}
+            units = min(clusters[a] or len(finals[a]), clusters[b] or len(finals[b]))
+            if units < MIN_UNITS:
+                pair["warning"] = (
+                    f"the interval rests on {units} independent unit(s) on one side (fewer "
+                    f"than {MIN_UNITS}): it is not reliable"
+                )
+            pairs.append(pair)
     return {"conditions": rows, "probability_of_improvement": pairs}
+
+
+def _prefixes(dirs: Sequence[Path], summaries: Sequence[dict[str, Any]]) -> list[str | None]:
+    """What labels each directory's conditions: nothing for one directory, the experiment's
+    name for several, and the directory itself where two experiments share a name (their
+    runs would otherwise be pooled under one label)."""
+    if len(dirs) == 1:
+        return [None]
+    names = [str(summary["experiment"]) for summary in summaries]
+    if len(set(names)) == len(names):
+        return list(names)
+    paths = [str(directory) for directory in dirs]
+    if len(set(paths)) != len(paths):
+        twice = sorted({p for p in paths if paths.count(p) > 1})
+        raise SoptaError(f"compare: directory given more than once: {', '.join(twice)}")
+    return [
+        path if names.count(name) > 1 else name for name, path in zip(names, paths, strict=True)
+    ]
 
 
 def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
@@ -200,8 +259,11 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
     from rich.markup import escape
     from rich.table import Table
 
+    from .tables import add_name_column
+
     table = Table(title="final return (mean over the last episodes of each run)")
-    columns = ("condition", "runs", "mean", "se", "95% CI", "final episodes at goal")
+    add_name_column(table, "condition", [row["condition"] for row in rows])
+    columns = ("runs", "mean", "se", "95% CI", "final episodes at goal")
     for column in (*columns, "greedy reaches goal"):
         table.add_column(column)
     for row in rows:
@@ -221,7 +283,9 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
     console.print(table)
     if pairs:
         poi_table = Table(title="probability of improvement P(A > B) over runs")
-        for column in ("A", "B", "P(A > B)", "95% CI"):
+        add_name_column(poi_table, "A", [pair["a"] for pair in pairs])
+        add_name_column(poi_table, "B", [pair["b"] for pair in pairs])
+        for column in ("P(A > B)", "95% CI"):
             poi_table.add_column(column)
         for pair in pairs:
             poi_table.add_row(
@@ -233,6 +297,14 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
         console.print(poi_table)
     for grid in grids:
         console.print(_grid_table(grid))
+    for row in rows:
+        if row.get("warning"):
+            console.print(f"warning: {escape(row['condition'])}: {escape(row['warning'])}")
+    for pair in pairs:
+        if pair.get("warning"):
+            console.print(
+                f"warning: P({escape(pair['a'])} > {escape(pair['b'])}): {escape(pair['warning'])}"
+            )
     return 0
 
 

@@ -28,7 +28,7 @@ from pydantic import BaseModel, Field, ValidationError, create_model, model_vali
 
 from .._base.errors import ConfigError, PluginError
 from .records import ComponentConfig, ConfigModel
-from .registry import Registry, get_registry
+from .registry import Registry, did_you_mean, get_registry
 from .safe_yaml import SourceMap, load_yaml_file, parse_yaml_text
 from .sweep import GridPoint, SweepKey, grid_points, parse_sweep
 
@@ -511,6 +511,42 @@ class ResolvedExperiment:
         return data
 
 
+def _section_model(model: Any, data: Any, path: Sequence[str | int]) -> Any:
+    """The config model of the section at ``path`` in ``data`` (for a union of component
+    configs: the one whose ``type`` the data names), or None when it cannot be told."""
+    node: Any = data
+    for part in path:
+        if isinstance(part, int):  # a list item: the model is the item model already
+            node = node[part] if isinstance(node, list) and part < len(node) else None
+            continue
+        fields = getattr(model, "model_fields", None)
+        if not fields or part not in fields:
+            return None
+        node = node.get(part) if isinstance(node, dict) else None
+        model = _model_for(fields[part].annotation, node)
+    return model
+
+
+def _model_for(annotation: Any, node: Any) -> Any:
+    import typing
+
+    stack, models = [annotation], []
+    while stack:
+        item = stack.pop()
+        if isinstance(item, type) and issubclass(item, BaseModel):
+            models.append(item)
+        else:
+            stack.extend(typing.get_args(item))
+    if len(models) == 1:
+        return models[0]
+    tag = node.get("type") if isinstance(node, dict) else None
+    for candidate in models:
+        field_ = candidate.model_fields.get("type")
+        if field_ is not None and field_.default == tag:
+            return candidate
+    return None
+
+
 def _format_errors(
     exc: ValidationError,
     data: Any,
@@ -518,6 +554,7 @@ def _format_errors(
     fallback: str = "",
     display_prefix: tuple[str, ...] = (),
     suffix: str = "",
+    model: Any = None,
 ) -> str:
     lines = []
     for error in exc.errors():
@@ -530,7 +567,16 @@ def _format_errors(
         dotted = ".".join(str(p) for p in (*display_prefix, *loc)) or "(top level)"
         message = error["msg"]
         if error["type"] == "extra_forbidden":
-            message = "unknown key (not a field of this section)"
+            section = _section_model(model, data, loc[:-1]) if loc else None
+            fields = [f for f in getattr(section, "model_fields", {}) if f != "type"]
+            guess = did_you_mean(str(loc[-1]), fields) if loc else ""
+            message = (
+                f"unknown key (not a field of this section; {guess.strip()})"
+                if guess
+                else ("unknown key (not a field of this section)")
+            )
+            if fields and not guess:
+                message += f"; its keys: {', '.join(fields)}"
         elif error["type"] in ("int_type", "float_type", "bool_type"):
             wanted = {
                 "int_type": "an integer",
@@ -546,7 +592,9 @@ def _format_errors(
         elif error["type"] == "union_tag_invalid":
             ctx = error.get("ctx", {})
             dotted += ".type"
-            message = f"unknown type {ctx.get('tag')!r}; known: {ctx.get('expected_tags')}"
+            tags = [t.strip(" '\"") for t in str(ctx.get("expected_tags", "")).split(",")]
+            guess = did_you_mean(str(ctx.get("tag")), tags)
+            message = f"unknown type {ctx.get('tag')!r}; {guess}known: {ctx.get('expected_tags')}"
         lines.append(f"{where}: {dotted}: {message}{suffix}")
     return "\n".join(lines)
 
@@ -620,11 +668,48 @@ def _check_types(data: Any, registry: Registry, sources: SourceMap, fallback: st
             raise ConfigError(f"{where}: {dotted}.type: {problem}")
 
 
+def _components_named(data: Any, sources: SourceMap, fallback: str) -> list[tuple[str, str, str]]:
+    """(kind, name, where) of every component the experiment names, conditions included, and
+    the default causal map (``transition_counts``) unless ``agent.causal_map`` is set: with
+    ``plugins:``, each must come from a listed plugin."""
+    if not isinstance(data, dict):
+        return []
+    found: list[tuple[str, str, str]] = []
+
+    def add(path: tuple, kind: str, section: Any) -> None:
+        if isinstance(section, dict) and isinstance(section.get("type"), str):
+            where = sources.get((*path, "type"), sources.get(path, fallback))
+            found.append((kind, section["type"], f"{where}: {'.'.join(map(str, path))}"))
+
+    agents: list[tuple[tuple, Any]] = [(("agent",), data.get("agent"))]
+    conditions = data.get("conditions")
+    if isinstance(conditions, dict):
+        for name, condition in conditions.items():
+            if isinstance(condition, dict):
+                agents.append((("conditions", name, "agent"), condition.get("agent")))
+    sets_map = False
+    for prefix, agent in agents:
+        if not isinstance(agent, dict):
+            continue
+        for key in ("world", "explorer", "feature_learner", "learner", "causal_map"):
+            add((*prefix, key), key, agent.get(key))
+        sets_map = sets_map or "causal_map" in agent
+        actions = agent.get("actions")
+        if isinstance(actions, dict) and isinstance(actions.get("laws"), list):
+            for i, law in enumerate(actions["laws"]):
+                add((*prefix, "actions", "laws", i), "control_law", law)
+    add(("runner",), "runner", data.get("runner"))
+    if not sets_map:
+        where = sources.get(("plugins",), fallback)
+        found.append(("causal_map", "transition_counts", f"{where}: agent.causal_map's default"))
+    return found
+
+
 def _validate(model: type[BaseModel], data: Any, sources: SourceMap, fallback: str) -> Any:
     try:
         return model.model_validate(data)
     except ValidationError as exc:
-        raise ConfigError(_format_errors(exc, data, sources, fallback)) from None
+        raise ConfigError(_format_errors(exc, data, sources, fallback, model=model)) from None
 
 
 def resolve(
@@ -656,6 +741,9 @@ def resolve(
             **data,
             "conditions": {k: v for k, v in data["conditions"].items() if v is not None},
         }
+    missing = registry.missing_plugins(_components_named(data, sources, origin))
+    if missing is not None:
+        raise ConfigError(f"{sources.get(('plugins',), origin)}: {missing}")
     _check_types(data, registry, sources, origin)
     config = _validate(models.experiment, data, sources, origin)
     if config.name is None:
@@ -703,7 +791,13 @@ def resolve(
             conditions[name] = models.agent.model_validate(merged)
         except ValidationError as exc:
             message = _format_errors(
-                exc, merged, agent_sources, where, ("agent",), f" (in condition {name!r})"
+                exc,
+                merged,
+                agent_sources,
+                where,
+                ("agent",),
+                f" (in condition {name!r})",
+                model=models.agent,
             )
             raise ConfigError(message) from None
     grid: dict[str, Any] | None = None

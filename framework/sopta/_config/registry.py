@@ -139,8 +139,8 @@ class Registry:
                         known = ", ".join(sorted(entry_points)) or "none"
                         raise PluginError(
                             f"plugin {name!r} is neither an installed sopta plugin "
-                            f"(known: {known}) nor an importable module: "
-                            f"{type(exc).__name__}: {exc}"
+                            f"{did_you_mean(name, entry_points)}(known: {known}) nor an "
+                            f"importable module: {type(exc).__name__}: {exc}"
                         ) from None
                     registry.register(module, name=name)
             return registry
@@ -288,7 +288,8 @@ class Registry:
         if conflict is not None:
             return conflict.message
         known = ", ".join(self.components(kind)) or "none"
-        message = f"unknown {kind} type {name!r}; known: {known}"
+        guess = did_you_mean(name, self.components(kind))
+        message = f"unknown {kind} type {name!r}; {guess}known: {known}"
         if self.selected is not None:
             message += self._selection_hint(kind, name)
         if self.failures:
@@ -309,6 +310,30 @@ class Registry:
                 f"plugins: [{', '.join([*(self.selected or []), provider])}]"
             )
         return hint + "; or remove plugins: to load every installed plugin)"
+
+    def missing_plugins(self, needs: Sequence[tuple[str, str, str]]) -> str | None:
+        """With ``plugins:``, the plugins left out of the list that the config needs, all at
+        once: ``needs`` is (kind, name, where) for every component the config names. None
+        when the list has them all (or names that no installed plugin provides, which the
+        unknown-type message reports)."""
+        if self.selected is None:
+            return None
+        wanted: dict[str, list[str]] = {}
+        for kind, name, where in needs:
+            if name in self.components(kind):
+                continue
+            provider = _installed_provider(kind, name)
+            if provider is not None and provider not in self.selected:
+                wanted.setdefault(provider, []).append(f"{kind} {name!r} ({where})")
+        if not wanted:
+            return None
+        listed = ", ".join(self.selected) or "nothing"
+        needed = "; ".join(f"{plugin}: {', '.join(uses)}" for plugin, uses in wanted.items())
+        return (
+            f"plugins: [{listed}] leaves out {len(wanted)} plugin(s) this config needs: "
+            f"{needed}; list them all, plugins: [{', '.join([*self.selected, *wanted])}] (or "
+            "remove plugins: to load every installed plugin)"
+        )
 
     def build(self, kind: str, config: ComponentConfig, context: BuildContext | None = None) -> Any:
         """Construct the component named by ``config.type``."""
@@ -405,6 +430,13 @@ def _check_hook_names(plugin: object, provider: Provider) -> None:
                 f"{provider}: {attribute} is not a sopta hook, so sopta would never call it; "
                 f"{suggestion}the hooks are {', '.join(hooks)}"
             )
+
+
+def did_you_mean(name: str, choices: Iterable[str]) -> str:
+    """``"did you mean 'units'? "`` for the nearest of ``choices`` to a misspelt ``name`` (an
+    empty string when none is near)."""
+    guess = difflib.get_close_matches(str(name), list(choices), n=1, cutoff=0.6)
+    return f"did you mean {guess[0]!r}? " if guess else ""
 
 
 def _installed_provider(kind: str, name: str) -> str | None:

@@ -178,7 +178,7 @@ class _TransitionBuffer:
         self.ends.append(next_state)
         self.steps.append(ctx.episode_steps)
         self.returns.append(ctx.episode_return)
-        self.poses.append(ctx.world.pose)
+        self.poses.append(ctx.true_pose)  # a diagnostic: where the option ended
 
     def transitions(self, *, terminated: bool, truncated: bool) -> OptionTransitions:
         n = len(self.options)
@@ -253,6 +253,7 @@ def run_episode(
         rule.reset()
     state = agent.state(ctx, here)
     action = learner.begin_episode(state) if learn else learner.greedy(state)
+    action = _decision(learner, "begin_episode" if learn else "greedy", action, state, options)
     decisions = 0
     while True:
         if starts is not None and chosen is not None:
@@ -284,6 +285,7 @@ def run_episode(
                 learner.end_episode(ctx.reward, ctx.steps, state, terminated=ctx.terminated)
             break
         action = learner.step(ctx.reward, ctx.steps, state) if learn else learner.greedy(state)
+        action = _decision(learner, "step" if learn else "greedy", action, state, options)
     if buffer is not None and agent.causal_map is not None:
         agent.causal_map.record(
             buffer.transitions(terminated=ctx.terminated, truncated=ctx.truncated)
@@ -349,3 +351,28 @@ def explore_views(agent: Agent, rng: np.random.Generator, episodes: int) -> list
         assert episode is not None
         found.append(episode)
     return found
+
+
+def _decision(
+    learner: Learner, call: str, action: object, state: State, options: list[Option]
+) -> int:
+    """The learner's decision, checked: an option index that the state offers. A learner that
+    chooses an option outside ``State.available`` (or no option at all) is refused, naming it,
+    instead of executing an option the initiation sets rule out."""
+    where = f"learner {type(learner).__name__}.{call}"
+    if isinstance(action, bool) or not isinstance(action, (int, np.integer)):
+        raise SoptaError(f"{where} returned {action!r}: expected an option index (an int)")
+    index = int(action)
+    if not 0 <= index < len(options):
+        raise SoptaError(
+            f"{where} chose option {index}, but there are {len(options)} options "
+            f"(0..{len(options) - 1})"
+        )
+    if state.available is not None and not state.available[index]:
+        offered = ", ".join(str(i) for i in np.flatnonzero(state.available))
+        raise SoptaError(
+            f"{where} chose option {index} ({options[index].name!r}), which state "
+            f"{state.winner} does not offer (State.available: {offered}); a learner chooses "
+            "only among the available options"
+        )
+    return index

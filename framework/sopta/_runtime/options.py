@@ -20,6 +20,7 @@ from .interfaces import FeatureLearner, FloatArray, PrimitiveTransitions, State,
 
 __all__ = [
     "ControlLaw",
+    "ControlLawWorld",
     "ControlLawOption",
     "InitiationRule",
     "LearnedControlLaw",
@@ -31,6 +32,50 @@ __all__ = [
 ]
 
 
+class ControlLawWorld:
+    """What a control law may know of the world through ``ctx.world``: its primitives and
+    sensor, which primitive undoes which, and a look-ahead that is counted.
+
+    A robot knows its own motion commands and sensor; it does not know its pose in the map,
+    and a look into the future (``peek``) is a privilege of the simulator that the episode
+    log counts. So the option context hands a control law this view, not the world:
+    ``ctx.world.peek(a)`` is ``ctx.peek(a)`` (counted), and the pose, ``step``, ``move``,
+    ``place`` and the rest are not there (a law acts through ``ctx.step``).
+    """
+
+    __slots__ = ("_ctx", "_world")
+
+    def __init__(self, ctx: OptionContext, world: World) -> None:
+        self._ctx = ctx
+        self._world = world
+
+    @property
+    def action_names(self) -> tuple[str, ...]:
+        return tuple(self._world.action_names)
+
+    @property
+    def n_actions(self) -> int:
+        return self._world.n_actions
+
+    @property
+    def sensor(self) -> Any:
+        return self._world.sensor
+
+    def inverse_action(self, action: int) -> int | None:
+        return self._world.inverse_action(action)
+
+    def peek(self, action: int) -> FloatArray:
+        """:meth:`OptionContext.peek`: counted like every look-ahead."""
+        return self._ctx.peek(action)
+
+    def __getattr__(self, name: str) -> Any:
+        raise AttributeError(
+            f"ctx.world.{name}: a control law sees only the world's action_names, n_actions, "
+            "sensor, inverse_action and peek (counted); it acts through ctx.step, and the "
+            "simulator's pose and the rest of the world are not its to read"
+        )
+
+
 class OptionContext:
     """The running state of an episode as seen from inside an option.
 
@@ -39,7 +84,9 @@ class OptionContext:
     task's termination: the goal test belongs to every primitive step, inside options too.
 
     Attributes (read them, do not assign):
-        world, features: the components.
+        world: what a control law may know of the world (:class:`ControlLawWorld`: its
+            primitives, sensor, inverse actions and a counted ``peek``), never the world.
+        features: the feature learner.
         observation: current sensation; winner: its winning unit.
         start_winner: the winner when the current option started.
         steps: primitive steps of the current option; reward: its discounted reward.
@@ -52,6 +99,7 @@ class OptionContext:
 
     __slots__ = (
         "_discount",
+        "_world",
         "collided",
         "collisions",
         "episode_peeks",
@@ -82,7 +130,8 @@ class OptionContext:
         record: bool = False,
         train_features: bool = False,
     ) -> None:
-        self.world = world
+        self._world = world
+        self.world = ControlLawWorld(self, world)
         self.features = features
         self.gamma = float(gamma)
         self.train_features = train_features
@@ -121,7 +170,7 @@ class OptionContext:
         """Take one primitive step; return True while the episode goes on."""
         if self.terminated or self.truncated:
             raise SoptaError("an option stepped after the episode ended")
-        result = self.world.step(action)
+        result = self._world.step(action)
         observation = result.observation
         self.observation = observation
         if self.train_features:
@@ -137,7 +186,7 @@ class OptionContext:
         self.terminated = result.terminated
         self.truncated = result.truncated
         if self.trajectory is not None:
-            self.trajectory.append(self.world.pose)
+            self.trajectory.append(self._world.pose)
         return not (result.terminated or result.truncated)
 
     def peek(self, action: int) -> FloatArray:
@@ -150,7 +199,35 @@ class OptionContext:
         """
         self.peeks += 1
         self.episode_peeks += 1
-        return self.world.peek(action)
+        return self._world.peek(action)
+
+    def peek_path(self, actions: Sequence[int], inverse: Sequence[int]) -> FloatArray:
+        """The sensation after the primitives ``actions`` in turn, without moving: a look
+        along a path, counted as one peek per primitive (``peeks``, ``episode_peeks``).
+
+        The simulator carries the robot along the path with its motor outside the task (no
+        step, reward or clock), then back by ``inverse`` (the primitive that undoes each one,
+        ``World.inverse_action``); a move that collided is not undone. Like :meth:`peek`, a
+        privilege no robot has."""
+        undo: list[int] = []
+        for k, action in enumerate(actions):
+            if k == len(actions) - 1:
+                seen = self.peek(action)
+            else:
+                self.peek(action)  # what the robot would see on the way: counted too
+                _, collided = self._world.move(action)
+                if not collided:
+                    undo.append(int(inverse[action]))
+        for action in reversed(undo):
+            self._world.move(action)
+        return seen
+
+    @property
+    def true_pose(self) -> FloatArray:
+        """The simulator's pose of the robot: a privilege for diagnostics and pictures (the
+        causal map's positions of states, recorded trajectories), which no robot has. No
+        control law or learner may read it; ``check_control_law`` fails a law that does."""
+        return self._world.pose
 
 
 class ControlLaw(ABC):

@@ -31,10 +31,11 @@ How a move's activation is measured (``mode``):
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
-from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError, World
+from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError
 
 __all__ = ["CompoundHillClimbing", "compound_distances", "parse_move"]
 
@@ -97,7 +98,7 @@ class CompoundHillClimbing(ControlLaw):
         self.forbid_inverse = bool(forbid_inverse)
         self._cache: tuple[int, int, tuple[Move, ...], tuple[Move, ...]] | None = None
 
-    def moves_for(self, world: World, action: int) -> tuple[tuple[Move, ...], tuple[Move, ...]]:
+    def moves_for(self, world: Any, action: int) -> tuple[tuple[Move, ...], tuple[Move, ...]]:
         """(the primitives, the compound moves) this climb may take in an option built on
         ``action``. A compound move must be undone after it is measured, so every primitive
         in it needs an inverse (``World.inverse_action``): configured moves that lack one are
@@ -176,7 +177,7 @@ class CompoundHillClimbing(ControlLaw):
                     return
 
 
-def _inverses(world: World) -> tuple[int, ...]:
+def _inverses(world: Any) -> tuple[int, ...]:
     """The inverse of every primitive, -1 where the world gives none."""
     inverse = (world.inverse_action(a) for a in range(world.n_actions))
     return tuple(-1 if inv is None else int(inv) for inv in inverse)
@@ -188,19 +189,8 @@ def _looked_ahead(
     """The sensation after each move, by the world's lookahead (one counted peek per
     primitive of a move; the motor carries the robot along a compound move and back)."""
     rows = np.empty((len(moves), ctx.observation.shape[0]))
-    world = ctx.world
     for i, move in enumerate(moves):
-        undo: list[int] = []
-        for k, a in enumerate(move):
-            if k == len(move) - 1:
-                rows[i] = ctx.peek(a)
-            else:
-                ctx.peek(a)  # what the robot would see on the way: counted like the last
-                _, collided = world.move(a)
-                if not collided:
-                    undo.append(inverse[a])
-        for a in reversed(undo):
-            world.move(a)
+        rows[i] = ctx.peek_path(move, inverse)
     return rows
 
 
