@@ -347,3 +347,13 @@ def test_the_public_surface_is_pinned_and_imports_cleanly() -> None:
         [sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=False
     )
     assert result.returncode == 0, result.stderr
+
+
+def test_the_public_submodules_are_reachable_from_the_package_without_an_import() -> None:
+    code = (
+        "import sys, sopta; assert 'sopta.testing' not in sys.modules;"
+        "assert callable(sopta.testing.check_world); assert sopta.kernels.nearest_unit;"
+        "assert 'gymnasium' not in sys.modules"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr

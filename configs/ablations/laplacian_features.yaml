@@ -9,7 +9,15 @@
 # The encoder's values are overridable from the command line (agent.feature_learner.dims=32).
 extends: ../sopta.yaml
 name: laplacian-features
+# configs/sopta.yaml's agent as it was when these rows were measured: hill climbing by the
+# simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
+# itself now uses neither (docs/places.md, "No privileges")
 agent:
+  explorer: {restart_every: 500}
+  actions:
+    laws:
+      - {type: trajectory_following}
+      - {type: hill_climbing, forbid_inverse: true}
   feature_learner:
     type: laplacian
     encoder_samples: 50000    # the whole walk (50,000 steps and its 100 start samples)

@@ -8,6 +8,15 @@
 # or one row: --conditions clone_graph (the same numbers per run)
 extends: ../sopta.yaml
 name: places-clone-graph
+# configs/sopta.yaml's agent as it was when these rows were measured: hill climbing by the
+# simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
+# itself now uses neither (docs/places.md, "No privileges")
+agent:
+  explorer: {restart_every: 500}
+  actions:
+    laws:
+      - {type: trajectory_following}
+      - {type: hill_climbing, forbid_inverse: true}
 conditions:
   primitive: null                      # not a variant of the options: left out
   options: {}                          # the winner: configs/sopta.yaml as it is

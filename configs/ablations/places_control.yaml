@@ -6,6 +6,15 @@
 #   sopta run configs/ablations/places_control.yaml seed=100 runs=4 --conditions ...
 extends: ../sopta.yaml
 name: places_control
+# configs/sopta.yaml's agent as it was when these rows were measured: hill climbing by the
+# simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
+# itself now uses neither (docs/places.md, "No privileges")
+agent:
+  explorer: {restart_every: 500}
+  actions:
+    laws:
+      - {type: trajectory_following}
+      - {type: hill_climbing, forbid_inverse: true}
 conditions:
   primitive: null
   options: {}               # sopta's agent: hill_climbing, lookahead, forbid_inverse

@@ -19,6 +19,8 @@ Plugins import from these and never from the private ``sopta._*`` modules
 
 from __future__ import annotations
 
+import importlib
+
 from ._base.errors import ConfigError, ConfigFieldError, PluginError, SoptaError
 from ._base.inputs import checked_input, checked_samples
 from ._base.state_io import atomic_write_bytes, load_state, save_state, state_int
@@ -141,8 +143,16 @@ MOVED: dict[str, str] = {
 }
 
 
+#: the public submodules, imported on first use (``sopta.testing`` works without an import of
+#: its own; ``sopta.envs`` imports Gymnasium only then)
+SUBMODULES = ("bench", "envs", "figures", "jobs", "kernels", "testing")
+
+
 def __getattr__(name: str) -> object:
-    """A name that left the top level: say where it lives now."""
+    """A public submodule, imported on first use; a name that left the top level: say where
+    it lives now."""
+    if name in SUBMODULES:
+        return importlib.import_module(f"sopta.{name}")
     if name in MOVED:
         raise AttributeError(
             f"sopta.{name} is no longer public at the top level: see {MOVED[name]}"
