@@ -149,8 +149,17 @@ def test_the_guides_pytest_file_gives_one_passing_test_per_check(installed_plugi
 
     kinds = ("world", "explorer", "feature_learner", "control_law", "learner", "runner")
     checks = sum(len(conformance_checks(k, print).checks) for k in (*kinds, "causal_map"))
-    assert counts == {"passed": checks - 1, "skipped": 1}, result.stdout
-    assert "grid_room-check_world_render: render=False" in result.stdout
+    # the grid room renders no PNG here, draws no map, has no inverse actions and no movable
+    # goal: those world checks are skipped, each saying why
+    skipped = (
+        "check_world_render: render=False",
+        "check_world_draw: World.draw(ax) is not implemented",
+        "check_world_inverse_action_undoes: World.inverse_action gives None",
+        "check_world_goal: the world names no goal region",
+    )
+    assert counts == {"passed": checks - len(skipped), "skipped": len(skipped)}, result.stdout
+    for why in skipped:
+        assert f"grid_room-{why}" in result.stdout, why
 
 
 def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:

@@ -184,13 +184,18 @@ def _stepper(
     return call
 
 
+#: the longest episode a config may ask for (LaserMazeConfig.max_steps's bound): the
+#: benchmark's episodes never reach the step cap
+_LONGEST = 10_000_000
+
+
 def run_sim_benchmark(quick: bool) -> list[BenchRecord]:
     """The records of ``sopta bench sim`` (``quick``: short timings, no child processes)."""
     timing = _Timing(1, 0.01) if quick else _Timing(5, 0.1)
     records: list[BenchRecord] = []
     rec = records.append
     tmaze = load_map("tmaze")
-    world = LaserMazeWorld(LaserMazeConfig(max_steps=10**9))
+    world = LaserMazeWorld(LaserMazeConfig(max_steps=_LONGEST))
     sim = world.sim
     poses = _poses(sim)
     n_check = 5 if quick else 40
@@ -247,7 +252,7 @@ def run_sim_benchmark(quick: bool) -> list[BenchRecord]:
         print("sim bench: gymnasium is not installed; env rows skipped", file=sys.stderr)
     else:
         register_envs()
-        env = gymnasium.make("sopta/TMaze-v0", max_steps=10**9)
+        env = gymnasium.make("sopta/TMaze-v0", max_steps=_LONGEST)
         env.reset(seed=0)
 
         def env_step(action: int) -> tuple[bool, bool]:
