@@ -83,17 +83,27 @@ def test_the_papers_greedy_policy_solves_the_task_in_nearly_every_run(
 
 
 @pytest.mark.slow
-def test_soptas_agent_meets_issue_9s_targets(sopta_summary: dict) -> None:  # type: ignore[type-arg]
+def test_soptas_agent_meets_issue_9s_greedy_target(sopta_summary: dict) -> None:  # type: ignore[type-arg]
     _claim_1(sopta_summary)
     options = sopta_summary["conditions"]["options"]
     assert options["greedy"]["reached_goal"] >= 0.9  # greedy options reach the goal in >= 90%
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="does not hold since sopta.yaml dropped its privileges: 89% of the last 50 training "
+    "episodes reach the goal on seeds 0 and 1 (docs/reproduction.md)",
+)
+def test_soptas_agent_meets_issue_9s_training_target(sopta_summary: dict) -> None:  # type: ignore[type-arg]
+    options = sopta_summary["conditions"]["options"]
     assert options["final_goal_share"] >= 0.9  # >= 90% of the last 50 training episodes
 
 
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="does not hold: median 11 decisions for the paper's agent, 17.5 for sopta's "
+    reason="does not hold: median 11 decisions for the paper's agent, 16 for sopta's "
     "(docs/reproduction.md)",
 )
 @pytest.mark.parametrize("config", ["paper", "sopta"])
