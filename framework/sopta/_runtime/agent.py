@@ -240,11 +240,8 @@ def run_episode(
     starts: list[list[float]] | None = [] if record else None
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
-    seen: list[int] | None = [ctx.winner] if views else None
-    taken: list[int] | None = [] if views else None
-    durations: list[int] | None = [] if views else None
     # a place model is scored on the sensations too (the paper's state needs none)
-    sensed = [ctx.observation.copy()] if views and agent.places is not None else None
+    seen = _ViewRecorder(ctx, sensations=agent.places is not None) if views else None
     places = agent.places
     here = agent.locate(ctx)
     buffer = _TransitionBuffer(here) if learn and agent.causal_map is not None else None
@@ -270,12 +267,8 @@ def run_episode(
             buffer.add(action, here, ctx)
         if winners is not None:
             winners.append(ctx.winner)
-        if seen is not None and taken is not None and durations is not None:
-            seen.append(ctx.winner)
-            taken.append(action)
-            durations.append(ctx.steps)
-            if sensed is not None:
-                sensed.append(ctx.observation.copy())
+        if seen is not None:
+            seen.add(action, ctx)
         if rules:
             for rule in rules:
                 rule.update(before, action, here)
@@ -303,24 +296,38 @@ def run_episode(
         option_starts=starts,
         option_names=chosen,
         winners=winners,
-        views=_view_episode(seen, taken, durations, sensed),
+        views=seen.episode() if seen is not None else None,
     )
 
 
-def _view_episode(
-    views: list[int] | None,
-    options: list[int] | None,
-    steps: list[int] | None,
-    observations: list[FloatArray] | None,
-) -> ViewEpisode | None:
-    if views is None or options is None or steps is None:
-        return None
-    return ViewEpisode(
-        views=np.array(views, dtype=np.int64),
-        options=np.array(options, dtype=np.int64),
-        steps=np.array(steps, dtype=np.int64),
-        observations=np.stack(observations) if observations else np.zeros((len(views), 0)),
-    )
+class _ViewRecorder:
+    """One episode at the causal level as it runs: the view at each distinctive state, the
+    option taken from it and its steps, and (``sensations=True``) the sensation there."""
+
+    __slots__ = ("observations", "options", "steps", "views")
+
+    def __init__(self, ctx: OptionContext, *, sensations: bool) -> None:
+        self.views = [ctx.winner]
+        self.options: list[int] = []
+        self.steps: list[int] = []
+        self.observations = [ctx.observation.copy()] if sensations else None
+
+    def add(self, option: int, ctx: OptionContext) -> None:
+        """``option`` just ended at the current distinctive state."""
+        self.views.append(ctx.winner)
+        self.options.append(option)
+        self.steps.append(ctx.steps)
+        if self.observations is not None:
+            self.observations.append(ctx.observation.copy())
+
+    def episode(self) -> ViewEpisode:
+        observations = self.observations
+        return ViewEpisode(
+            views=np.array(self.views, dtype=np.int64),
+            options=np.array(self.options, dtype=np.int64),
+            steps=np.array(self.steps, dtype=np.int64),
+            observations=np.stack(observations) if observations else np.zeros((len(self.views), 0)),
+        )
 
 
 def explore_views(agent: Agent, rng: np.random.Generator, episodes: int) -> list[ViewEpisode]:
@@ -335,21 +342,15 @@ def explore_views(agent: Agent, rng: np.random.Generator, episodes: int) -> list
     for _ in range(episodes):
         observation = world.reset(rng)
         ctx = OptionContext(world, agent.features, agent.learner.gamma, observation)
-        views, taken, steps = [ctx.winner], [], []
-        observations = [ctx.observation.copy()]
+        seen = _ViewRecorder(ctx, sensations=True)
         while not ctx.done:
             action = int(rng.integers(len(options)))
             ctx.begin_option()
             options[action].execute(ctx)
             if ctx.steps == 0:
                 raise SoptaError(f"option {options[action].name!r} ended without taking a step")
-            views.append(ctx.winner)
-            taken.append(action)
-            steps.append(ctx.steps)
-            observations.append(ctx.observation.copy())
-        episode = _view_episode(views, taken, steps, observations)
-        assert episode is not None
-        found.append(episode)
+            seen.add(action, ctx)
+        found.append(seen.episode())
     return found
 
 
