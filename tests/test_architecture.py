@@ -174,6 +174,7 @@ ROOMS: dict[str, set[str]] = {
     "jobs": {"_base"},  # public: runner helpers
     "_runtime": {"_base"},  # interfaces, options and their context, causal map, episode loop
     "kernels": {"_base", "_runtime"},  # public: compiled winner search
+    "compiled": {"_base", "_runtime"},  # public: the compiled episode path's protocol
     "_config": {"_base", "_runtime"},  # safe YAML, plugin records and hooks, registry, models
     "_analysis": {"_base", "_runtime", "figures"},  # statistics, diagnostics, planning, figures
     "bench": {"_base", "_config", "jobs"},  # public: the benchmark harness

@@ -5,6 +5,7 @@ the errors, the options and their context, safe state files, the registry and th
 Helpers for particular kinds of plugin live in public submodules of their own:
 
 - :mod:`sopta.kernels`: the compiled winner search for feature learners;
+- :mod:`sopta.compiled`: the protocol of the compiled episode path a component opts into;
 - :mod:`sopta.jobs`: job and thread helpers for runners;
 - :mod:`sopta.bench`: the harness for ``sopta bench`` benchmarks;
 - :mod:`sopta.figures`: figure titles that wrap instead of being cut off;
@@ -145,7 +146,7 @@ MOVED: dict[str, str] = {
 
 #: the public submodules, imported on first use (``sopta.testing`` works without an import of
 #: its own; ``sopta.envs`` imports Gymnasium only then)
-SUBMODULES = ("bench", "envs", "figures", "jobs", "kernels", "testing")
+SUBMODULES = ("bench", "compiled", "envs", "figures", "jobs", "kernels", "testing")
 
 
 def __getattr__(name: str) -> object:

@@ -17,6 +17,7 @@ from numpy.typing import NDArray
 
 from .._base.errors import SoptaError
 from .causal_map import CausalMap, OptionTransitions
+from .compiled import compiled_episode, transitions_of
 from .interfaces import (
     FeatureLearner,
     FloatArray,
@@ -33,7 +34,13 @@ from .options import (
 )
 from .places import PlaceModel, ViewEpisode
 
-__all__ = ["Agent", "EpisodeRecord", "explore_views", "learned_laws", "run_episode"]
+__all__ = [
+    "Agent",
+    "EpisodeRecord",
+    "explore_views",
+    "learned_laws",
+    "run_episode",
+]
 
 _EMPTY = np.zeros(0)
 
@@ -66,6 +73,9 @@ class Agent:
     #: the topological level: the learner's state is its place instead of the raw winner
     #: (None: the winner, the paper's state)
     places: PlaceModel | None = None
+    #: the episode loop: "auto" runs whole episodes compiled when every component has a
+    #: compiled form (``sopta.compiled``; the same numbers), "off" always the Python loop
+    compiled: str = "auto"
 
     def __post_init__(self) -> None:
         if self.n_features is None:
@@ -181,24 +191,17 @@ class _TransitionBuffer:
         self.poses.append(ctx.true_pose)  # a diagnostic: where the option ended
 
     def transitions(self, *, terminated: bool, truncated: bool) -> OptionTransitions:
-        n = len(self.options)
-        if n == 0:
+        if not self.options:
             return OptionTransitions.empty()
-        ends = np.array(self.ends, dtype=np.int64)
-        starts = np.empty(n, dtype=np.int64)
-        starts[0] = self.first_state
-        starts[1:] = ends[:-1]
-        last = np.zeros(n, dtype=bool)
-        last[-1] = True
-        return OptionTransitions(
-            state=starts,
-            option=np.array(self.options, dtype=np.int64),
-            next_state=ends,
-            steps=np.diff(np.array(self.steps, dtype=np.int64), prepend=0).astype(np.int64),
-            reward=np.diff(np.array(self.returns, dtype=np.float64), prepend=0.0),
-            pose=np.concatenate(self.poses).astype(np.float64, copy=False).reshape(n, 3),
-            terminated=last & terminated,
-            truncated=last & truncated,
+        return transitions_of(
+            self.first_state,
+            np.array(self.options, dtype=np.int64),
+            np.array(self.ends, dtype=np.int64),
+            np.array(self.steps, dtype=np.int64),
+            np.array(self.returns, dtype=np.float64),
+            np.concatenate(self.poses).astype(np.float64, copy=False).reshape(-1, 3),
+            terminated=terminated,
+            truncated=truncated,
         )
 
 
@@ -229,6 +232,12 @@ def run_episode(
     observation: FloatArray = (
         world.reset(rng, random_start=True) if random_start else world.reset(rng)
     )
+    if not record:  # the whole episode in one compiled call when the agent has that path
+        compiled = compiled_episode(
+            agent, observation, episode=episode, learn=learn, views=views, start=start
+        )
+        if compiled is not None:
+            return EpisodeRecord(**compiled)
     ctx = OptionContext(
         world,
         agent.features,

@@ -14,10 +14,13 @@ laws stop as soon as the episode ends.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
 from sopta import ControlLaw, FeatureLearner, FloatArray, OptionContext, SoptaError
+from sopta.compiled import LawSetting
 
 __all__ = ["HillClimbing", "TrajectoryFollowing", "activation_gradients"]
 
@@ -44,6 +47,12 @@ class TrajectoryFollowing(ControlLaw):
                 return
             if stop_on_collision and ctx.collided:
                 return
+
+    def compiled(self, setting: LawSetting) -> Any:
+        """The compiled episode path's form (``sopta.compiled``; ``_compiled``)."""
+        from ._compiled import compiled_trajectory_following
+
+        return compiled_trajectory_following(self, setting)
 
 
 class HillClimbing(ControlLaw):
@@ -185,6 +194,13 @@ class HillClimbing(ControlLaw):
                 return
             if not ctx.step(best):
                 return
+
+    def compiled(self, setting: LawSetting) -> Any:
+        """The compiled episode path's form, or ``NotCompiled`` with the reason (mode
+        ``sampled`` and target ``start_winner`` run in Python; ``_compiled``)."""
+        from ._compiled import compiled_hill_climbing
+
+        return compiled_hill_climbing(self, setting)
 
 
 def _inverses(ctx: OptionContext) -> tuple[int, ...]:

@@ -24,6 +24,7 @@ from sopta import (
     load_state,
     save_state,
 )
+from sopta.compiled import LawSetting
 
 from ._predictors import RidgeGradientPredictor
 
@@ -159,6 +160,13 @@ class LearnedHillClimbing(LearnedControlLaw):
             if self.on_drop == "undo":
                 return
             blocked[best] = True  # retry: the next-best predicted primitive, from here
+
+    def compiled(self, setting: LawSetting) -> Any:
+        """The compiled episode path's form, or ``NotCompiled`` with the reason (the
+        activation and value models run in Python; ``_compiled``)."""
+        from ._compiled import compiled_learned_hill_climbing
+
+        return compiled_learned_hill_climbing(self, setting)
 
 
 def _inverse_of(ctx: OptionContext, action: int) -> int:

@@ -197,6 +197,13 @@ class GrowingNeuralGas(sopta.FeatureLearner):
             return kernels.winners_numba(self._wt, n, data, min_d2), min_d2
         return kernels.winners_numpy(self._wt, n, data)
 
+    def compiled(self) -> Any:
+        """The compiled episode path's form (``sopta.compiled.CompiledFeatures``), or
+        ``NotCompiled`` with the reason (``_compiled``)."""
+        from ._compiled import compiled_features
+
+        return compiled_features(self)
+
     # -- persistence -----------------------------------------------------------------------
     def save(self, path: str | Path) -> None:
         """Write the network, its config and counters to ``path`` (safe npz, no pickle)."""

@@ -521,6 +521,13 @@ class LaserMazeWorld(sopta.World):
 
         draw_map(ax, self)
 
+    def compiled(self) -> Any:
+        """The compiled episode path's form of this world (``sopta.compiled.CompiledWorld``),
+        or ``NotCompiled`` with the reason (see ``_compiled``)."""
+        from ._compiled import compiled_world
+
+        return compiled_world(self)
+
 
 def _wrap(theta: float) -> float:
     """An angle in (-pi, pi]."""

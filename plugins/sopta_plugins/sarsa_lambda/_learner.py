@@ -242,6 +242,13 @@ class SarsaLambda(Learner):
         offered = self._offered(state)
         return int(np.argmax(np.where(offered, row, -np.inf)))
 
+    def compiled(self) -> Any:
+        """The compiled episode path's form (``sopta.compiled.CompiledLearner``), or
+        ``NotCompiled`` with the reason (``_compiled``)."""
+        from ._compiled import compiled_learner
+
+        return compiled_learner(self)
+
     # -- introspection ---------------------------------------------------------------------
     @property
     def traces(self) -> FloatArray:
