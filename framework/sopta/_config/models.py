@@ -24,7 +24,7 @@ from pathlib import Path
 from typing import Annotated, Any, Literal, Optional, Union
 
 import yaml
-from pydantic import BaseModel, Field, ValidationError, create_model, model_validator
+from pydantic import BaseModel, BeforeValidator, Field, ValidationError, create_model, model_validator
 
 from .._base.errors import ConfigError, PluginError
 from .records import ComponentConfig, ConfigModel
@@ -68,6 +68,19 @@ def name_problem(name: object, *, dots: bool) -> str | None:
     if name[0] in ".-":
         return "must not start with . or - (it names a directory, not a path)"
     return None
+
+
+def _loop_switch(value: Any) -> Any:
+    """YAML reads a bare ``off`` as false (and ``on`` as true): accept those for the switch."""
+    if value is False:
+        return "off"
+    if value is True:
+        return "auto"
+    return value
+
+
+#: the experiment's ``compiled`` switch
+_EpisodeLoop = Annotated[Literal["auto", "off"], BeforeValidator(_loop_switch)]
 
 
 class _Strict(ConfigModel):
@@ -299,6 +312,15 @@ def build_models(registry: Registry) -> ConfigModels:
             Field(None, description="load only these plugins (entry-point names)"),
         ),
         runner=(_union(runner_models, "runner"), runner_default),
+        compiled=(
+            _EpisodeLoop,
+            Field(
+                "auto",
+                description="the episode loop: auto runs whole episodes compiled where every "
+                "component of a condition has a compiled form (the same numbers; result.json's "
+                "episode_path says which ran and why), off always the Python loop",
+            ),
+        ),
         evaluation=(EvaluationConfig, Field(default_factory=EvaluationConfig)),
         agent=(agent, Field(description="the base agent that every condition varies")),
         conditions=(

@@ -229,6 +229,7 @@ def _run_locked(
                     plugins=plugins,
                     attempt=uuid.uuid4().hex[:12],
                     inputs=inputs,
+                    compiled=config.compiled,
                 )
             )
     if runner is None:

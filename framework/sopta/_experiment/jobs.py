@@ -31,6 +31,7 @@ from .._base.errors import SoptaError
 from .._config.models import build_models, config_hash
 from .._config.registry import Registry, get_registry
 from .._runtime.agent import explore_views, learned_laws, run_episode
+from .._runtime.compiled import episode_path
 from .._runtime.experience import TransitionRecorder
 from .._runtime.interfaces import BuildContext, FeatureLearner
 from .._runtime.options import LearnedControlLaw
@@ -137,6 +138,8 @@ class TaskJob:
     #: greedy episodes after training, and where they start ("start" or "random")
     greedy_episodes: int = 1
     greedy_starts: str = "start"
+    #: the episode loop (the experiment's ``compiled``: "auto" or "off"; the same numbers)
+    compiled: str = "auto"
 
     @property
     def label(self) -> str:
@@ -280,6 +283,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     agent = build_agent(
         agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
     )
+    agent.compiled = job.compiled
     fits = _load_laws(store, job, agent.options)
     explored, places_fit = [], None
     if agent.places is not None:  # the topological level learns before the task
@@ -371,6 +375,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         "places_fit": places_fit,
         "place_quality": quality,
         "greedy_curve": curve.as_dict(),
+        "episode_path": episode_path(agent),
         "wall_s": time.perf_counter() - start,
         "episodes_rows": log.rows,
         "files": files,

@@ -764,7 +764,7 @@ def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str,
 
 #: config keys that change no result: a resume never refuses over them (and they are not part
 #: of the config hash)
-NOT_IDENTITY = ("runner", "description")
+NOT_IDENTITY = ("runner", "description", "compiled")
 
 
 def config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:
