@@ -6,8 +6,8 @@
 # were not used while tuning. Nothing in it knows the map: no coordinates, no features made for
 # the T-maze; the same file runs on every map (agent.world.map=maps/office.yaml, ...).
 #
-# It uses only what a robot has (docs/places.md, "No privileges"): its laser and its own
-# motion commands. Hill climbing predicts its gradients from the sensation (learned on the
+# It uses only what a robot has (docs/places.md, "No privileges"): its laser, its own
+# motion commands and its odometry, on a motor with error. Hill climbing predicts its gradients from the sensation (learned on the
 # exploration walk) instead of peeking at the simulator's lookahead, and the exploration is one
 # plain walk from the start instead of restarts that teleport the robot to random poses.
 extends: paper.yaml
@@ -16,6 +16,12 @@ description: >-
   Primitive actions vs TF-then-HC options that go from one distinctive state to another, over a
   40-unit Growing Neural Gas, learned with discounted SARSA(lambda) in the 10 m x 6 m T-maze.
 agent:
+  world:
+    # a motor with error, as a wheeled robot's (issue 23): each primitive's real motion is its
+    # command with Gaussian error of 3% of the distance and 5% of the turn, the magnitudes of
+    # Stage 3's default odometry error (docs/world.md, "Motor noise and odometry"); the robot's
+    # odometry integrates the commands and drifts
+    motion_noise: {translation: 0.03, rotation: 0.05}
   explorer:
     restart_every: null     # no teleports: one walk of 50,000 steps from the start pose
   actions:

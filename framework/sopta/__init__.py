@@ -48,6 +48,7 @@ from ._runtime.interfaces import (
     Step,
     World,
 )
+from ._runtime.odometry import DeadReckoning, integrate_motions
 from ._runtime.options import (
     ControlLaw,
     ControlLawOption,
@@ -74,6 +75,7 @@ __all__ = [
     "ConfigModel",
     "ControlLaw",
     "ControlLawOption",
+    "DeadReckoning",
     "EpisodeRecord",
     "ExplorationReport",
     "Explorer",
@@ -109,6 +111,7 @@ __all__ = [
     "checked_samples",
     "get_registry",
     "hookimpl",
+    "integrate_motions",
     "load_state",
     "parse_yaml_text",
     "run_episode",

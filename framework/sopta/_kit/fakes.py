@@ -56,6 +56,15 @@ class CorridorSensor(Sensor):
         return np.exp(-((pose[0] - self.centres) ** 2))
 
 
+#: what each FakeWorld primitive commands: (dx, dy, dtheta)
+_FAKE_COMMANDS = {
+    0: (1.0, 0.0, 0.0),
+    1: (-1.0, 0.0, 0.0),
+    2: (0.0, 0.0, np.pi / 20),
+    3: (0.0, 0.0, -np.pi / 20),
+}
+
+
 class FakeWorld(World):
     """A corridor [0, length]: 'ahead' adds 1 to x, 'back' subtracts 1, 'left'/'right' turn.
 
@@ -71,11 +80,23 @@ class FakeWorld(World):
         self.max_steps = max_steps
         self.sensor = CorridorSensor(length)
         self._pose = np.zeros(3)
+        self._odometry = np.zeros(3)
         self._steps = 0
 
     @property
     def pose(self) -> FloatArray:
         return self._pose.copy()
+
+    @property
+    def odometry(self) -> FloatArray:
+        """The commanded moves since the episode's start: +-1 along x, +-pi/20 of heading."""
+        return self._odometry.copy()
+
+    def _dead_reckon(self, action: int, collided: bool) -> None:
+        # the command of each primitive; an action the world refuses never gets here, but a
+        # subclass that accepts any (the kit's broken examples) moves the estimate by nothing
+        if not collided:
+            self._odometry += _FAKE_COMMANDS.get(action, (0.0, 0.0, 0.0))
 
     def _moved(self, action: int) -> tuple[FloatArray, bool]:
         pose = self._pose.copy()
@@ -98,10 +119,12 @@ class FakeWorld(World):
         if random_start:
             self._pose[0] = float(rng.integers(0, self.goal))
         self._steps = 0
+        self._odometry = np.zeros(3)
         return self.observe()
 
     def step(self, action: int) -> Step:
         self._pose, collided = self._moved(action)
+        self._dead_reckon(action, collided)
         self._steps += 1
         terminated = self._pose[0] >= self.goal
         truncated = not terminated and self._steps >= self.max_steps
@@ -112,6 +135,7 @@ class FakeWorld(World):
 
     def move(self, action: int) -> tuple[FloatArray, bool]:
         self._pose, collided = self._moved(action)
+        self._dead_reckon(action, collided)
         return self.observe(), collided
 
     def peek(self, action: int) -> FloatArray:
@@ -129,6 +153,7 @@ class FakeWorld(World):
 
     def place(self, pose: FloatArray) -> FloatArray:
         self._pose = np.asarray(pose, dtype=np.float64).copy()
+        self._odometry = np.zeros(3)
         return self.observe()
 
     def sample_free_pose(self, rng: np.random.Generator) -> FloatArray:

@@ -76,9 +76,10 @@ class Agent:
         place model's estimate (``option=None``: the episode's first state)."""
         if self.places is None:
             return ctx.winner
+        motion = (ctx.odometry,) if self.places.uses_odometry else ()
         if option is None:
-            return int(self.places.reset(ctx.winner, ctx.observation))
-        return int(self.places.step(option, ctx.winner, ctx.observation))
+            return int(self.places.reset(ctx.winner, ctx.observation, *motion))
+        return int(self.places.step(option, ctx.winner, ctx.observation, *motion))
 
     def state(self, ctx: OptionContext, here: int | None = None) -> State:
         """The learner's view of the current sensation: the state index ``here`` (default:
@@ -302,15 +303,17 @@ def run_episode(
 
 class _ViewRecorder:
     """One episode at the causal level as it runs: the view at each distinctive state, the
-    option taken from it and its steps, and (``sensations=True``) the sensation there."""
+    option taken from it and its steps, the odometry there and (``sensations=True``) the
+    sensation."""
 
-    __slots__ = ("observations", "options", "steps", "views")
+    __slots__ = ("observations", "odometry", "options", "steps", "views")
 
     def __init__(self, ctx: OptionContext, *, sensations: bool) -> None:
         self.views = [ctx.winner]
         self.options: list[int] = []
         self.steps: list[int] = []
         self.observations = [ctx.observation.copy()] if sensations else None
+        self.odometry = [ctx.odometry]
 
     def add(self, option: int, ctx: OptionContext) -> None:
         """``option`` just ended at the current distinctive state."""
@@ -319,6 +322,7 @@ class _ViewRecorder:
         self.steps.append(ctx.steps)
         if self.observations is not None:
             self.observations.append(ctx.observation.copy())
+        self.odometry.append(ctx.odometry)
 
     def episode(self) -> ViewEpisode:
         observations = self.observations
@@ -327,6 +331,7 @@ class _ViewRecorder:
             options=np.array(self.options, dtype=np.int64),
             steps=np.array(self.steps, dtype=np.int64),
             observations=np.stack(observations) if observations else np.zeros((len(self.views), 0)),
+            odometry=np.stack(self.odometry),
         )
 
 

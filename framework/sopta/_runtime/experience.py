@@ -100,6 +100,10 @@ class RecordingWorld(World):
     def pose(self) -> FloatArray:
         return self.inner.pose
 
+    @property
+    def odometry(self) -> FloatArray:
+        return self.inner.odometry
+
     def reset(self, rng: np.random.Generator, *, random_start: bool = False) -> FloatArray:
         return self._seen(self.inner.reset(rng, random_start=random_start))
 

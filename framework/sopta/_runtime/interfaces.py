@@ -129,6 +129,20 @@ class World(ABC):
     def pose(self) -> FloatArray:
         """Current pose (x, y, theta) in metres and radians, as a copy."""
 
+    @property
+    @abstractmethod
+    def odometry(self) -> FloatArray:
+        """The robot's own estimate of its pose: (x, y, theta) as a fresh float64 array, in
+        the frame of the pose where the episode started, so (0, 0, 0) right after ``reset``
+        (and after ``place``).
+
+        Dead reckoning, as a wheeled robot's odometry: the *commanded* motion of every
+        primitive (``step`` or ``move``) integrated in order, except a move the bumper reports
+        as collided, which leaves the robot, and so the estimate, where it was. Where the
+        world's motor is noisy the true motion differs from the command and the estimate
+        drifts from the truth within an episode. This, never :attr:`pose`, is what an agent
+        that learns may know of where it is; ``peek`` leaves it unchanged."""
+
     @abstractmethod
     def reset(self, rng: np.random.Generator, *, random_start: bool = False) -> FloatArray:
         """Start an episode (at the task's start pose, or a random free pose) and return the

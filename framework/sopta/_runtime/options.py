@@ -68,10 +68,16 @@ class ControlLawWorld:
         """:meth:`OptionContext.peek`: counted like every look-ahead."""
         return self._ctx.peek(action)
 
+    @property
+    def odometry(self) -> FloatArray:
+        """:attr:`OptionContext.odometry`: the robot's own dead reckoning."""
+        return self._world.odometry
+
     def __getattr__(self, name: str) -> Any:
         raise AttributeError(
             f"ctx.world.{name}: a control law sees only the world's action_names, n_actions, "
-            "sensor, inverse_action and peek (counted); it acts through ctx.step, and the "
+            "sensor, inverse_action, odometry and peek (counted); it acts through ctx.step, "
+            "and the "
             "simulator's pose and the rest of the world are not its to read"
         )
 
@@ -189,6 +195,13 @@ class OptionContext:
             self.trajectory.append(self._world.pose)
         return not (result.terminated or result.truncated)
 
+    @property
+    def odometry(self) -> FloatArray:
+        """Where the robot believes it is: ``World.odometry``, its commanded motion integrated
+        since the episode's start, (x, y, theta) in that start's frame. What a robot knows of
+        its position (it drifts under motor noise); the pose is not (:attr:`true_pose`)."""
+        return self._world.odometry
+
     def peek(self, action: int) -> FloatArray:
         """The sensation ``action`` would produce, without moving.
 
@@ -208,7 +221,8 @@ class OptionContext:
         The simulator carries the robot along the path with its motor outside the task (no
         step, reward or clock), then back by ``inverse`` (the primitive that undoes each one,
         ``World.inverse_action``); a move that collided is not undone. Like :meth:`peek`, a
-        privilege no robot has."""
+        privilege no robot has. The walk uses the world's motor: where the motor is noisy the
+        way back does not end exactly where the look began, and the odometry counts it."""
         undo: list[int] = []
         for k, action in enumerate(actions):
             if k == len(actions) - 1:

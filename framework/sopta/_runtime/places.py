@@ -17,9 +17,9 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -41,12 +41,16 @@ class ViewEpisode:
         steps: ``(n,)`` the primitive steps each option took.
         observations: ``(n + 1, dim)`` the sensation at each of those distinctive states
             (``dim`` may be 0 where they were not kept).
+        odometry: ``(n + 1, 3)`` the robot's odometry (``World.odometry``: dead reckoning in
+            the frame of the episode's start) at each of those distinctive states, or
+            ``(0, 3)`` where it was not kept.
     """
 
     views: IntArray
     options: IntArray
     steps: IntArray
     observations: FloatArray
+    odometry: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def __post_init__(self) -> None:
         n = len(self.options)
@@ -54,6 +58,12 @@ class ViewEpisode:
             raise SoptaError(
                 f"ViewEpisode: {len(self.views)} views, {n} options, {len(self.steps)} steps "
                 f"and {len(self.observations)} observations; expected n + 1, n, n and n + 1"
+            )
+        shape = np.shape(self.odometry)
+        if len(shape) != 2 or shape[1] != 3 or shape[0] not in (0, n + 1):
+            raise SoptaError(
+                f"ViewEpisode: odometry of shape {shape}; expected ({n + 1}, 3), one (x, y, "
+                "theta) per distinctive state, or (0, 3) where none was kept"
             )
 
     @property
@@ -70,7 +80,16 @@ class PlaceModel(ABC):
     :meth:`step` after every option: the place they return is ``State.winner`` for the learner,
     the initiation rules and the causal map. Hill climbing still climbs the view's unit: the
     control level is unchanged.
+
+    A model that sets :attr:`uses_odometry` is also told where the robot believes it is: the
+    core then calls ``reset(view, observation, odometry)`` and ``step(option, view,
+    observation, odometry)`` with ``World.odometry`` at that distinctive state (the robot's
+    dead reckoning since the episode's start), and its recorded episodes carry
+    ``ViewEpisode.odometry``. Nothing else of the world reaches a place model: never the pose.
     """
+
+    #: the core passes the odometry to :meth:`reset` and :meth:`step` (a third argument)
+    uses_odometry: ClassVar[bool] = False
 
     @property
     @abstractmethod
@@ -110,13 +129,29 @@ def view_log_likelihood(
     that one impossible view does not give minus infinity. None without executions."""
     total, count = 0.0, 0
     for episode in episodes:
-        model.reset(int(episode.views[0]), episode.observations[0])
+        motion = odometry_arguments(model, episode)
+        model.reset(int(episode.views[0]), episode.observations[0], *motion[0])
         for i, option in enumerate(episode.options.tolist()):
             p = model.predict_views(option)
             total += float(np.log(max(float(p[episode.views[i + 1]]), floor)))
             count += 1
-            model.step(option, int(episode.views[i + 1]), episode.observations[i + 1])
+            model.step(
+                option, int(episode.views[i + 1]), episode.observations[i + 1], *motion[i + 1]
+            )
     return total / count if count else None
+
+
+def odometry_arguments(model: PlaceModel, episode: ViewEpisode) -> list[tuple[FloatArray, ...]]:
+    """Per distinctive state of ``episode``, the extra arguments of ``model.reset`` / ``step``:
+    ``(odometry,)`` for a model that uses it (refused when the episode kept none), else ``()``."""
+    if not model.uses_odometry:
+        return [()] * len(episode.views)
+    if len(episode.odometry) != len(episode.views):
+        raise SoptaError(
+            f"{type(model).__name__} uses odometry, but a recorded episode kept none "
+            "(ViewEpisode.odometry is empty)"
+        )
+    return [(row,) for row in np.asarray(episode.odometry, dtype=np.float64)]
 
 
 class WinnerCounts(PlaceModel):

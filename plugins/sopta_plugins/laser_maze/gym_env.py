@@ -54,7 +54,9 @@ class LaserMazeEnv(gymnasium.Env[np.ndarray, np.int64]):
     metres from the rightmost beam (-90 deg) to the leftmost (+90 deg). Action: ``Discrete(4)``
     in Table 1's order (0 ahead, 1 back, 2 left, 3 right). Reward, termination and
     truncation are the world's (Eq. 1 on the last step). ``info["pose"]`` is (x, y, theta)
-    after the step and ``info["collided"]`` whether the move was undone.
+    after the step (the simulator's: a privilege, for diagnostics), ``info["odometry"]`` the
+    robot's own dead-reckoned (x, y, theta) since the reset and ``info["collided"]`` whether
+    the move was undone.
 
     ``reset(seed=...)`` seeds everything (random starts and noise); ``options`` may hold
     ``random_start`` (bool) or ``pose`` (x, y, theta).
@@ -89,12 +91,16 @@ class LaserMazeEnv(gymnasium.Env[np.ndarray, np.int64]):
             random_start=bool(options.get("random_start", False)),
             pose=options.get("pose"),
         )
-        return observation.astype(np.float32), {"pose": self.world.pose}
+        return observation.astype(np.float32), {
+            "pose": self.world.pose,
+            "odometry": self.world.odometry,
+        }
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         obs = np.empty(self._beams, dtype=np.float32)
         reward, terminated, truncated, collided = self.world.advance(int(action), obs)
-        return obs, reward, terminated, truncated, {"pose": self.world.pose, "collided": collided}
+        info = {"pose": self.world.pose, "odometry": self.world.odometry, "collided": collided}
+        return obs, reward, terminated, truncated, info
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]
         if self.render_mode != "rgb_array":
@@ -128,6 +134,13 @@ class LaserMazeVectorEnv(VectorEnv):
         self.world = world = LaserMazeWorld(_config(map, config))
         self.render_mode = None
         cfg = world.config
+        if cfg.motion_noise.on:
+            # one compiled call moves every robot by the same table of motions
+            raise sopta.ConfigError(
+                "laser_maze vector env: motion_noise is not supported (every robot moves by "
+                "the nominal table in one compiled call); use gymnasium.make_vec with "
+                "vectorization_mode='sync' over the single env instead"
+            )
         self._beams = cfg.laser.beams
         self.single_observation_space = spaces.Box(
             0.0, cfg.laser.max_range, (self._beams,), np.float32

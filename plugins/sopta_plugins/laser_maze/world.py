@@ -14,6 +14,15 @@ then x + d cos(theta) - d cos(theta)), since the pose it came from was free.
 A translation that would bring the disc closer than its radius to a wall is undone (Stage's
 stall) and costs ``collision_penalty`` (-5).
 
+Motor noise and odometry (``motion_noise``): off by default, as in the paper. When on, the
+motion each primitive really makes is its command with seeded Gaussian error, a standard
+deviation of ``translation`` times the commanded distance and ``rotation`` times the commanded
+turn (configs/sopta.yaml: 0.03 and 0.05, the magnitudes of Stage 3's default odometry error,
+``odom_error [0.03 0.03 0.00 0.05]``, the paper's simulator; see docs/world.md). ``odometry``
+integrates the *commands* of the primitives that did not collide, in the frame of the episode's
+start, so it drifts from the truth as a wheeled robot's does. With the noise on, an inverse
+undoes the nominal motion, not the noisy one.
+
 Task (the paper's): start at the map's start pose (or a random free pose); the episode
 terminates when the robot is within ``goal_radius`` (500 mm) of the goal and is truncated after
 ``max_steps`` (2000) steps. The reward is 0 per step, -5 per collision, plus on the last step of
@@ -47,12 +56,17 @@ __all__ = [
     "LaserMazeConfig",
     "LaserMazeWorld",
     "LaserSensor",
+    "MotionNoise",
 ]
 
 #: the primitive actions in Table 1's order
 ACTION_NAMES = ("ahead", "back", "left", "right")
 #: the primitive that undoes each one: ahead <-> back, left <-> right
 INVERSE_ACTIONS = (1, 0, 3, 2)
+#: motor errors are drawn this many primitives at a time (one numpy call, not one per step)
+_NOISE_BLOCK = 1024
+#: the motor's generator before the first reset: the world's seed with this stream tag
+_MOTION_STREAM = 0x6D6F746F72
 
 
 class LaserConfig(sopta.ConfigModel):
@@ -77,6 +91,28 @@ class LaserConfig(sopta.ConfigModel):
     quantization: float = Field(
         0.0, ge=0.0, le=10.0, description="round ranges to multiples of this many metres (0: off)"
     )
+
+
+class MotionNoise(sopta.ConfigModel):
+    """Seeded Gaussian error on each primitive's motion, proportional to the command."""
+
+    translation: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="std of the forward distance actually moved, as a share of the commanded "
+        "distance (0: exact)",
+    )
+    rotation: float = Field(
+        0.0,
+        ge=0.0,
+        le=1.0,
+        description="std of the turn actually made, as a share of the commanded turn (0: exact)",
+    )
+
+    @property
+    def on(self) -> bool:
+        return self.translation > 0.0 or self.rotation > 0.0
 
 
 class LaserMazeConfig(sopta.ComponentConfig):
@@ -114,6 +150,11 @@ class LaserMazeConfig(sopta.ComponentConfig):
     )
     random_start: bool = Field(False, description="start every episode at a random free pose")
     laser: LaserConfig = Field(default_factory=LaserConfig, description="the rangefinder")
+    motion_noise: MotionNoise = Field(
+        default_factory=MotionNoise,
+        description="error of the motor: what each primitive really does against its command "
+        "(odometry integrates the command)",
+    )
     accelerate: bool = Field(
         True, description="numba kernels (true) or the numpy reference (false); same numbers"
     )
@@ -246,6 +287,13 @@ class LaserMazeWorld(sopta.World):
         self.sensor = LaserSensor(self.sim, laser, np.random.default_rng(seeds[0]))
         self._peek_rng = np.random.default_rng(seeds[1])
         self._noisy = self.sensor.noisy
+        noise = config.motion_noise
+        self._motion_noisy = noise.on
+        self._noise_scale = np.array([noise.translation, noise.rotation])
+        self._motion_rng = np.random.default_rng((seed, _MOTION_STREAM))
+        self._motion_errors = np.empty((0, 2))
+        self._motion_k = 0
+        self._odometry = sopta.DeadReckoning(self.motion)
         self._free_cells: tuple[np.ndarray, float, float] | None = None
 
     @staticmethod
@@ -320,6 +368,11 @@ class LaserMazeWorld(sopta.World):
         return self._pose.copy()
 
     @property
+    def odometry(self) -> np.ndarray:
+        """Dead reckoning since the episode's start (``sopta.World.odometry``)."""
+        return self._odometry.pose
+
+    @property
     def episode_steps(self) -> int:
         """Steps taken in the current episode."""
         return self._steps
@@ -338,6 +391,21 @@ class LaserMazeWorld(sopta.World):
                 f"laser_maze: action must be 0..3 ({', '.join(ACTION_NAMES)}); got {action!r}"
             )
         return self._motion[action]
+
+    def _actual_motion(self, action: int) -> tuple[float, float]:
+        """What primitive ``action`` really does: its command, with the motor's error when
+        ``motion_noise`` is on (standard normals drawn in blocks from the episode's stream)."""
+        forward, turn = self._motion_of(action)
+        if not self._motion_noisy:
+            return forward, turn
+        k = self._motion_k
+        if k == len(self._motion_errors):
+            self._motion_errors = self._motion_rng.standard_normal((_NOISE_BLOCK, 2))
+            self._motion_errors *= self._noise_scale
+            k = 0
+        e_forward, e_turn = self._motion_errors[k].tolist()
+        self._motion_k = k + 1
+        return forward * (1.0 + e_forward), turn * (1.0 + e_turn)
 
     def inverse_action(self, action: int) -> int:
         """ahead <-> back, left <-> right (:data:`INVERSE_ACTIONS`)."""
@@ -367,10 +435,20 @@ class LaserMazeWorld(sopta.World):
         seeds = rng.integers(0, 2**63, size=2)
         self.sensor.rng = np.random.default_rng(seeds[0])
         self._peek_rng = np.random.default_rng(seeds[1])
+        if self._motion_noisy:
+            # drawn only when the motor is noisy, so that a noise-free world's episodes (the
+            # paper's config) consume the caller's generator exactly as before
+            self._restart_motion_noise(int(rng.integers(0, 2**63)))
+        self._odometry.reset()
         self._steps = 0
         self._d0 = self._manhattan_mm(float(self._pose[0]), float(self._pose[1]))
         self._done = False
         return self.observe()
+
+    def _restart_motion_noise(self, seed: int) -> None:
+        self._motion_rng = np.random.default_rng(seed)
+        self._motion_errors = np.empty((0, 2))
+        self._motion_k = 0
 
     def _random_start(self, rng: np.random.Generator) -> np.ndarray:
         for _ in range(10_000):
@@ -390,8 +468,10 @@ class LaserMazeWorld(sopta.World):
         float32, shape (beams,)); returns (reward, terminated, truncated, collided)."""
         if self._done:
             raise sopta.SoptaError("laser_maze: the episode is over; call reset() first")
-        forward, turn = self._motion_of(action)
+        forward, turn = self._actual_motion(action)
         collided = self.sim.move_scan(self._pose, self._pose, forward, turn, out)
+        if not collided:
+            self._odometry.add(action)
         if self._noisy:
             self.sensor.corrupt(out, self.sensor.rng)
         reward, terminated, truncated = self._task()
@@ -414,16 +494,19 @@ class LaserMazeWorld(sopta.World):
 
     # -- motor and sensor outside the task ---------------------------------------------------
     def move(self, action: int) -> tuple[np.ndarray, bool]:
-        forward, turn = self._motion_of(action)
+        forward, turn = self._actual_motion(action)
         obs = np.empty(self._n_beams)
         collided = self.sim.move_scan(self._pose, self._pose, forward, turn, obs)
+        if not collided:
+            self._odometry.add(action)
         if self._noisy:
             self.sensor.corrupt(obs, self.sensor.rng)
         return obs, collided
 
     def peek(self, action: int) -> np.ndarray:
         """The observation ``action`` would produce; nothing changes (noise, if any, comes
-        from a separate generator so that peeking never alters the episode's own noise)."""
+        from a separate generator so that peeking never alters the episode's own noise). The
+        motion is the nominal one: a look ahead knows the command, not the motor's error."""
         forward, turn = self._motion_of(action)
         obs = np.empty(self._n_beams)
         self.sim.move_scan(self._pose, self._peek_pose, forward, turn, obs)
@@ -445,6 +528,7 @@ class LaserMazeWorld(sopta.World):
         running episode (``step`` then needs ``reset``; ``move`` and ``peek`` work)."""
         self._pose = self._checked_pose(pose)
         self._done = True
+        self._odometry.reset()  # a teleport: the robot's own frame starts here
         return self.observe()
 
     def _checked_pose(self, pose: np.ndarray) -> np.ndarray:

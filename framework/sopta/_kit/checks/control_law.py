@@ -35,6 +35,11 @@ class _Watched(World):
         self._count("pose")  # the simulator's pose: no law may read it
         return self.inner.pose
 
+    @property
+    def odometry(self) -> FloatArray:
+        self._count("odometry")  # the robot's own estimate: a law may read it
+        return self.inner.odometry
+
     def reset(self, rng: np.random.Generator, *, random_start: bool = False) -> FloatArray:
         self._count("reset")
         return self.inner.reset(rng, random_start=random_start)
@@ -133,13 +138,15 @@ class _ControlLawChecks:
                 reads == 0,
                 f"ControlLaw.run(ctx, {action}) read the simulator's pose {reads} times (a "
                 "robot does not know its pose in the map: a law acts on its sensations, "
-                "ctx.observation and ctx.winner)",
+                "ctx.observation and ctx.winner, and its own odometry, ctx.odometry)",
             )
-            other = {k: v for k, v in watched.calls.items() if k not in ("step", "peek", "pose")}
+            allowed = ("step", "peek", "pose", "odometry")
+            other = {k: v for k, v in watched.calls.items() if k not in allowed}
             expect(
                 not other,
                 f"ControlLaw.run(ctx, {action}) called {other} on the world (a law acts only "
-                "through ctx.step and looks ahead only through ctx.peek)",
+                "through ctx.step, looks ahead only through ctx.peek and knows where it is only "
+                "through ctx.odometry)",
             )
 
     def stops_when_the_episode_ends(self) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._runtime.interfaces import BuildContext
-from ..._runtime.places import PlaceModel, ViewEpisode
+from ..._runtime.places import PlaceModel, ViewEpisode, odometry_arguments
 from ._core import Maker, bad_state_files, expect, expect_built, expect_soptaerror
 
 __all__ = ["place_model_checks", "random_view_episodes"]
@@ -21,7 +21,9 @@ def random_view_episodes(
 ) -> list[ViewEpisode]:
     """``count`` episodes of a small aliased world: ``n_views`` views over twice as many
     places on a ring, option ``o`` moves ``o + 1`` places on (so the history tells the two
-    places of a view apart), with 10% of the views replaced by a random one."""
+    places of a view apart), with 10% of the views replaced by a random one. The odometry is
+    the place's point on a ring of radius 1 m relative to the episode's first place, with
+    0.05 m of drift per option."""
     rng = np.random.default_rng(seed)
     episodes = []
     for _ in range(count):
@@ -31,12 +33,20 @@ def random_view_episodes(
         views = place % (2 * n_views) // 2
         noisy = rng.random(length + 1) < 0.1
         views = np.where(noisy, rng.integers(0, n_views, length + 1), views)
+        angle = 2 * np.pi * place / (2 * n_views)
+        ring = np.stack([np.cos(angle), np.sin(angle), angle], axis=1)
+        odometry = (
+            ring
+            - ring[0]
+            + np.concatenate([np.zeros((1, 3)), rng.normal(0.0, 0.05, (length, 3)).cumsum(axis=0)])
+        )
         episodes.append(
             ViewEpisode(
                 views=views.astype(np.int64),
                 options=options.astype(np.int64),
                 steps=rng.integers(1, 50, length),
                 observations=rng.normal(size=(length + 1, dim)),
+                odometry=odometry,
             )
         )
     return episodes
@@ -67,13 +77,13 @@ class _PlaceModelChecks:
         """Places and predictions along a few episodes, as comparable tuples."""
         rows: list[tuple[object, ...]] = []
         for episode in random_view_episodes(self.n_views, self.n_options, 3, self.seed + 1):
-            rows.append((model.reset(int(episode.views[0]), episode.observations[0]),))
+            motion = odometry_arguments(model, episode)
+            rows.append((model.reset(int(episode.views[0]), episode.observations[0], *motion[0]),))
             for i, option in enumerate(episode.options.tolist()):
                 p = np.asarray(model.predict_views(option))
                 rows.append((tuple(np.round(p, 9).tolist()),))
-                rows.append(
-                    (model.step(option, int(episode.views[i + 1]), episode.observations[i + 1]),)
-                )
+                seen = episode.observations[i + 1]
+                rows.append((model.step(option, int(episode.views[i + 1]), seen, *motion[i + 1]),))
         return rows
 
     def places_are_in_range(self) -> None:
@@ -90,7 +100,8 @@ class _PlaceModelChecks:
     def predictions_are_distributions(self) -> None:
         model = self.fitted()
         episode = self.episodes()[0]
-        model.reset(int(episode.views[0]), episode.observations[0])
+        start = odometry_arguments(model, episode)[0]
+        model.reset(int(episode.views[0]), episode.observations[0], *start)
         for option in range(self.n_options):
             p = np.asarray(model.predict_views(option), dtype=float)
             expect(
@@ -107,7 +118,8 @@ class _PlaceModelChecks:
     def predicting_changes_nothing(self) -> None:
         model = self.fitted()
         episode = self.episodes()[1]
-        model.reset(int(episode.views[0]), episode.observations[0])
+        start = odometry_arguments(model, episode)[0]
+        model.reset(int(episode.views[0]), episode.observations[0], *start)
         first = np.asarray(model.predict_views(0)).copy()
         for option in range(self.n_options):
             model.predict_views(option)

@@ -245,6 +245,67 @@ class _WorldChecks:
                     "colliding move is undone)",
                 )
 
+    def odometry(self) -> None:
+        """The robot's own dead reckoning (``World.odometry``): (0, 0, 0) after ``reset`` and
+        ``place``, a copy, unchanged by ``peek`` and by a collided move, moved by a move that
+        was not; never the simulator's pose."""
+        world = self.fresh()
+        rng = self.rng()
+        world.reset(rng)
+
+        def reading(after: str) -> np.ndarray:
+            value = world.odometry
+            expect(
+                isinstance(value, np.ndarray)
+                and value.shape == (3,)
+                and bool(np.all(np.isfinite(value))),
+                f"World.odometry must be a finite array (x, y, theta) of shape (3,) (after "
+                f"{after}); got {value!r}",
+            )
+            return value
+
+        start = reading("reset")
+        pose = world.pose
+        if not np.allclose(pose, 0.0):
+            expect(
+                not np.allclose(start, pose),
+                "World.odometry right after reset equals the simulator's pose: the odometry is "
+                "the robot's own estimate since the start, not the pose in the map",
+            )
+        expect(
+            np.allclose(start, 0.0),
+            f"World.odometry right after reset(rng) is {start.tolist()}: it starts at (0, 0, 0), "
+            "the pose where the episode started, in the robot's own frame",
+        )
+        start += 1.0
+        expect(np.allclose(world.odometry, 0.0), "World.odometry must return a copy")
+        moved = False
+        for action in rng.integers(0, world.n_actions, size=self.steps).tolist():
+            before = reading("a move")
+            world.peek(action)
+            expect(
+                np.array_equal(world.odometry, before),
+                f"World.peek({action}) changed World.odometry (a look ahead moves nothing)",
+            )
+            _, collided = world.move(action)
+            after = reading(f"move({action})")
+            if collided:
+                expect(
+                    np.array_equal(after, before),
+                    f"World.move({action}) collided but World.odometry changed from "
+                    f"{before.tolist()} to {after.tolist()} (the bumper tells the robot that "
+                    "it did not move)",
+                )
+            elif not np.allclose(after, before):
+                moved = True
+        if not moved:
+            raise Skip(f"no move changed World.odometry in {self.steps} random moves")
+        world.place(world.sample_free_pose(rng))
+        expect(
+            np.allclose(reading("place"), 0.0),
+            "World.odometry after place(pose) must be (0, 0, 0): the robot's frame starts again",
+        )
+
     def place_then_observe(self) -> None:
         world = self.fresh()
         first = world.sample_free_pose(self.rng())
@@ -456,6 +517,7 @@ def world_checks(
         ("check_world_observations_are_fresh", c.observations_are_fresh),
         ("check_world_peek_changes_nothing", c.peek_changes_nothing),
         ("check_world_move", c.move),
+        ("check_world_odometry", c.odometry),
         ("check_world_place_then_observe", c.place_then_observe),
         ("check_world_coverage", c.coverage),
         ("check_world_inverse_action_undoes", c.inverse_action_undoes),
