@@ -48,7 +48,7 @@ class DeadReckoning:
     same estimate whenever it is read (up to float rounding of the vectorised sums, below
     1e-12 m over an episode)."""
 
-    __slots__ = ("_motion", "_pending", "_pose")
+    __slots__ = ("_motion", "_pending", "_pose", "add")
 
     def __init__(self, motion: FloatArray) -> None:
         table = np.array(motion, dtype=np.float64)
@@ -60,15 +60,14 @@ class DeadReckoning:
         self._motion = table
         self._pending: list[int] = []
         self._pose = np.zeros(3)
+        #: ``add(action)``: primitive ``action`` moved the robot (not collided). The list's own
+        #: append, bound once: the motor's hot path pays no Python call frame for it
+        self.add = self._pending.append
 
     def reset(self) -> None:
         """A new episode: the estimate is (0, 0, 0) again."""
         self._pending.clear()
         self._pose = np.zeros(3)
-
-    def add(self, action: int) -> None:
-        """Primitive ``action`` moved the robot (not collided)."""
-        self._pending.append(action)
 
     @property
     def pose(self) -> FloatArray:

@@ -468,7 +468,10 @@ class LaserMazeWorld(sopta.World):
         float32, shape (beams,)); returns (reward, terminated, truncated, collided)."""
         if self._done:
             raise sopta.SoptaError("laser_maze: the episode is over; call reset() first")
-        forward, turn = self._actual_motion(action)
+        if self._motion_noisy:
+            forward, turn = self._actual_motion(action)
+        else:
+            forward, turn = self._motion_of(action)
         collided = self.sim.move_scan(self._pose, self._pose, forward, turn, out)
         if not collided:
             self._odometry.add(action)
