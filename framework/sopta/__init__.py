@@ -49,6 +49,7 @@ from ._runtime.interfaces import (
     Step,
     World,
 )
+from ._runtime.odometry import DeadReckoning, integrate_motions
 from ._runtime.options import (
     ControlLaw,
     ControlLawOption,
@@ -75,6 +76,7 @@ __all__ = [
     "ConfigModel",
     "ControlLaw",
     "ControlLawOption",
+    "DeadReckoning",
     "EpisodeRecord",
     "ExplorationReport",
     "Explorer",
@@ -110,6 +112,7 @@ __all__ = [
     "checked_samples",
     "get_registry",
     "hookimpl",
+    "integrate_motions",
     "load_state",
     "parse_yaml_text",
     "run_episode",
