@@ -124,14 +124,18 @@ class CompiledWorld:
     """A world's task step, lookahead and pose as numba functions over ``state()``'s arrays.
 
     ``max_steps`` bounds an episode's primitive steps (its step cap): the runtime sizes the
-    per-decision records by it.
+    per-decision records by it. ``mark(ws) -> int`` says where the world's odometry log stands;
+    the runtime notes it at the episode's start and after every option, and ``sync(ws, marks)``
+    returns ``World.odometry`` at those marks, ``(decisions + 1, 3)``, read as the Python loop
+    reads it (``marks`` None: nothing is read, the log is only handed on).
     """
 
     step: Any
     peek: Any
     pose: Any
+    mark: Any
     state: Callable[[], tuple[Any, ...]]
-    sync: Callable[[tuple[Any, ...]], None]
+    sync: Callable[[tuple[Any, ...], Any], Any]
     max_steps: int
 
 
@@ -345,6 +349,7 @@ def _kernel(
         ("world_step", world.step),
         ("world_peek", world.peek),
         ("world_pose", world.pose),
+        ("world_mark", world.mark),
         ("feat_winner", features.winner),
         ("feat_activation", features.activation),
         ("feat_prototype", features.prototype),
@@ -541,7 +546,7 @@ def _execute(ws, fs, action, option_action, n_primitives, obs, rows, act, proto,
 @njit(cache=True)
 def episode(ws, fs, ls, option_action, gamma, learn, blocker, limit, blocked, loop_state,
             counts, offered, record, o_option, o_end, o_steps, o_return, o_pose, o_winner,
-            o_optsteps, obs, rows, act, proto, want, view, si, sf{law_args}):
+            o_optsteps, o_marks, obs, rows, act, proto, want, view, si, sf{law_args}):
     """One episode from the sensation in obs (the world was reset in Python)."""
     n_primitives = rows.shape[0] - 1
     sf[F_GAMMA] = gamma
@@ -558,6 +563,7 @@ def episode(ws, fs, ls, option_action, gamma, learn, blocker, limit, blocked, lo
     if limit > 0:
         counts[:, :] = 0
     o_winner[0] = winner
+    o_marks[0] = world_mark(ws)
     _offered(here, offered, blocker, blocked, loop_state, limit, counts)
     if learn:
         action = learn_begin(ls, here, offered)
@@ -584,6 +590,7 @@ def episode(ws, fs, ls, option_action, gamma, learn, blocker, limit, blocked, lo
         decisions += 1
         o_winner[decisions] = here
         o_optsteps[decisions - 1] = view[V_STEPS]
+        o_marks[decisions] = world_mark(ws)
         si[S_DECISIONS] = decisions
         _update_rules(before, action, here, blocker, blocked, loop_state, limit, counts)
         _offered(here, offered, blocker, blocked, loop_state, limit, counts)
@@ -675,6 +682,7 @@ def compiled_episode(
             o_pose=np.zeros((cap, 3)),
             o_winner=np.zeros(cap + 1, dtype=np.int64),
             o_optsteps=np.zeros(cap, dtype=np.int64),
+            o_marks=np.zeros(cap + 1, dtype=np.int64),
         )
     obs = b["obs"]
     obs[:] = observation
@@ -707,6 +715,7 @@ def compiled_episode(
         b["o_pose"],
         b["o_winner"],
         b["o_optsteps"],
+        b["o_marks"],
         obs,
         b["rows"],
         b["act"],
@@ -717,13 +726,13 @@ def compiled_episode(
         sf,
         *law_states,
     )
-    plan.world.sync(ws)
+    decisions = int(si[8])
+    odometry = plan.world.sync(ws, b["o_marks"][: decisions + 1].copy() if views else None)
     error = int(si[6])
     if error == 0:
         plan.learner.sync(ls, learn)
     else:
         _raise(agent, error, int(si[7]), obs)
-    decisions = int(si[8])
     terminated, truncated = bool(si[2]), bool(si[3])
     if record and agent.causal_map is not None:
         agent.causal_map.record(
@@ -746,6 +755,7 @@ def compiled_episode(
             options=b["o_option"][:decisions].copy(),
             steps=b["o_optsteps"][:decisions].copy(),
             observations=np.zeros((len(winners), 0)),
+            odometry=odometry,
         )
     return {
         "episode": episode,

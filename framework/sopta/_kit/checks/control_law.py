@@ -11,6 +11,7 @@ from ..._base.errors import SoptaError
 from ..._runtime.experience import TransitionRecorder
 from ..._runtime.interfaces import BuildContext, FeatureLearner, FloatArray, Step, World
 from ..._runtime.options import ControlLaw, LearnedControlLaw, OptionContext
+from .compiled import compiled_control_law_check
 from ._core import Maker, expect, expect_built
 
 __all__ = ["control_law_checks"]
@@ -190,4 +191,8 @@ def control_law_checks(
         ("check_control_law_stops_when_the_episode_ends", c.stops_when_the_episode_ends),
         ("check_control_law_terminates_on_its_own", c.terminates_on_its_own),
         ("check_control_law_is_deterministic", c.is_deterministic),
+        (
+            "check_control_law_compiled_form_agrees",
+            compiled_control_law_check(c.fresh, world, seed=seed, max_steps=max_steps),
+        ),
     ]

@@ -12,6 +12,7 @@ import numpy as np
 from ..._base.errors import SoptaError
 from ..._config.records import ComponentSpec
 from ..._runtime.interfaces import BuildContext, FeatureLearner, FloatArray
+from .compiled import compiled_feature_learner_check
 from ._core import Maker, Skip, bad_state_files, expect, expect_built, expect_soptaerror
 
 __all__ = ["default_samples", "feature_learner_checks"]
@@ -318,4 +319,8 @@ def feature_learner_checks(
         ("check_feature_learner_save_load_round_trip", c.save_load_round_trip),
         ("check_feature_learner_refuses_foreign_files", c.refuses_foreign_files),
         ("check_feature_learner_spec_has_loader", c.spec_has_loader),
+        (
+            "check_feature_learner_compiled_form_agrees",
+            compiled_feature_learner_check(make, samples=samples, seed=seed),
+        ),
     ]

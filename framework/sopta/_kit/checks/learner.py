@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..._runtime.interfaces import BuildContext, Learner, State
+from .compiled import compiled_learner_check
 from ._core import Maker, bad_state_files, expect, expect_built, expect_soptaerror
 
 __all__ = ["learner_checks"]
@@ -264,4 +265,10 @@ def learner_checks(
         ("check_learner_save_load_round_trip", c.save_load_round_trip),
         ("check_learner_refuses_foreign_files", c.refuses_foreign_files),
         ("check_learner_reports_misuse", c.reports_misuse),
+        (
+            "check_learner_compiled_form_agrees",
+            compiled_learner_check(
+                make, n_states=n_states, n_actions=n_actions, seed=seed, episodes=episodes
+            ),
+        ),
     ]

@@ -12,6 +12,7 @@ import numpy as np
 
 from ..._base.errors import SoptaError
 from ..._runtime.interfaces import BuildContext, Sensor, Step, World
+from .compiled import compiled_world_check
 from ._core import Maker, Skip, expect, expect_built, expect_soptaerror
 
 __all__ = ["world_checks"]
@@ -525,4 +526,5 @@ def world_checks(
         ("check_world_refuses_bad_actions", c.refuses_bad_actions),
         ("check_world_goal", c.goal),
         ("check_world_render", c.render(render)),
+        ("check_world_compiled_form_agrees", compiled_world_check(make, seed=seed, steps=steps)),
     ]
