@@ -31,13 +31,18 @@ ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["runs=2", "episodes=12", "agent.explorer.steps=4000", "runner.workers=1"]
 
 
+#: what holds a wall-clock time: the episode log's sha256 (its wall_s column is compared
+#: apart, without it) and the sealed record's
+_WALL_CLOCK = ("episode_path", "episodes.csv", "record_sha256")
+
+
 def _strip_wall(data: Any) -> Any:
     """``data`` without wall-clock times and the path record (the only things that differ)."""
     if isinstance(data, dict):
         return {
             k: _strip_wall(v)
             for k, v in data.items()
-            if not k.endswith("wall_s") and k != "episode_path"
+            if not k.endswith("wall_s") and k not in _WALL_CLOCK
         }
     if isinstance(data, list):
         return [_strip_wall(v) for v in data]

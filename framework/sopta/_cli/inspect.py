@@ -65,6 +65,8 @@ def _inspect_run(
         "options": None,
         # where the task job measured them (runs with high-level actions): place quality
         "place_quality": result.get("place_quality"),
+        # which episode loop ran it (results written before the compiled path have none)
+        "episode_path": result.get("episode_path"),
     }
     greedy = store.read_greedy(condition, run)
     if greedy is not None:
@@ -135,7 +137,20 @@ def _pool(runs: list[dict[str, Any]]) -> dict[str, Any]:
         "heading_std_median_deg": _median([o["heading_std_median_deg"] for o in options]),
         "view_loglik": _median([q.get("view_loglik") for q in places]),
         "view_loglik_winner": _median([q.get("view_loglik_winner") for q in places]),
+        "episode_paths": _paths(runs),
     }
+
+
+def _paths(runs: list[dict[str, Any]]) -> dict[str, int]:
+    """How many runs each episode loop ran, by ``path`` (and why not compiled)."""
+    counts: dict[str, int] = {}
+    for run in runs:
+        path = run.get("episode_path")
+        key = "not recorded" if path is None else path["path"]
+        if path is not None and path.get("reason"):
+            key += f" ({path['reason']})"
+        counts[key] = counts.get(key, 0) + 1
+    return counts
 
 
 def _feature_reports(store: ResultsStore) -> list[dict[str, Any]]:
@@ -193,6 +208,8 @@ def format_inspection(report: dict[str, Any]) -> str:
             f"  per episode: {_num(pooled['decisions_per_episode'])} decisions, "
             f"{_num(pooled['steps_per_episode'], '.0f')} primitive steps"
         )
+        paths = ", ".join(f"{key}: {n}" for key, n in pooled["episode_paths"].items())
+        lines.append(f"  episode loop (runs): {paths or 'n/a'}")
         loops = pooled["greedy_loops"]
         lines.append(
             f"  greedy episodes reaching the goal: {pooled['greedy_reached_goal']} of "
