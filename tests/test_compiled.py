@@ -53,7 +53,9 @@ def _logs(out: Path) -> dict[str, list[dict[str, str]]]:
     found = {}
     for log in sorted(out.glob("conditions/*/run-*/episodes.csv")):
         with log.open() as handle:
-            rows = [{k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(handle)]
+            rows = [
+                {k: v for k, v in row.items() if k != "wall_s"} for row in csv.DictReader(handle)
+            ]
         found[str(log.relative_to(out))] = rows
     return found
 
@@ -88,9 +90,7 @@ def test_both_conditions_give_the_same_numbers_on_both_paths(
     python = _run(config, tmp_path, "off", extra)
     paths = {k: r["episode_path"] for k, r in _results(compiled).items()}
     assert set(paths) and all(p == {"path": "compiled", "reason": None} for p in paths.values())
-    assert all(
-        r["episode_path"]["path"] == "interpreted" for r in _results(python).values()
-    )
+    assert all(r["episode_path"]["path"] == "interpreted" for r in _results(python).values())
     assert _logs(compiled) == _logs(python)
     assert _strip_wall(_results(compiled)) == _strip_wall(_results(python))
     summary = [json.loads((out / "summary.json").read_text()) for out in (compiled, python)]

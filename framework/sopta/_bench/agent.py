@@ -68,9 +68,7 @@ def _conditions(explore_steps: int) -> dict[str, dict[str, Any]]:
     with a shorter walk in quick mode, and the paper's primitive one without the causal map."""
     found: dict[str, dict[str, Any]] = {}
     for config in ("paper.yaml", "sopta.yaml"):
-        experiment = load_experiment(
-            _CONFIGS / config, [f"agent.explorer.steps={explore_steps}"]
-        )
+        experiment = load_experiment(_CONFIGS / config, [f"agent.explorer.steps={explore_steps}"])
         for name, agent in experiment.conditions.items():
             found[f"{config[:-5]} {name}"] = agent.model_dump(mode="json")
     found["paper primitive without causal map"] = {
@@ -143,7 +141,9 @@ def run_agent_benchmark(quick: bool) -> list[BenchRecord]:
             )
             records.append(ratio_record(f"{label}: decisions/s", decisions, "decisions/s"))
             if path == "compiled":
-                records.append(ratio_record(f"{label}: first episode (compile or cache)", first, "s"))
+                records.append(
+                    ratio_record(f"{label}: first episode (compile or cache)", first, "s")
+                )
     return records
 
 
@@ -160,9 +160,7 @@ def run_experiment_benchmark(quick: bool) -> list[BenchRecord]:
             walls[setting] = time.perf_counter() - start
     size = "2 runs x 50 episodes" if quick else "20 runs x 500 episodes"
     return [
-        ratio_record(
-            f"sopta run configs/paper.yaml ({size}), compiled: auto", walls["auto"], "s"
-        ),
+        ratio_record(f"sopta run configs/paper.yaml ({size}), compiled: auto", walls["auto"], "s"),
         ratio_record(
             f"sopta run configs/paper.yaml ({size}), compiled: off",
             walls["off"],

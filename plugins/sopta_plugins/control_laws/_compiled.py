@@ -250,7 +250,9 @@ def compiled_learned_hill_climbing(
 ) -> CompiledLaw | NotCompiled:
     predictor = law.predictor
     if predictor.predicts != "sensation":
-        return NotCompiled(f"predicts {predictor.predicts!r} (only the sensation model is compiled)")
+        return NotCompiled(
+            f"predicts {predictor.predicts!r} (only the sensation model is compiled)"
+        )
     if not predictor.accelerate:
         return NotCompiled("accelerate: false asks for the numpy reference")
     if law.target != "current_winner":

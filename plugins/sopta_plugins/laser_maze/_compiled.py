@@ -56,9 +56,7 @@ def step(ws, action, obs):  # type: ignore[no-untyped-def]  # pragma: no cover -
         forward = forward * (1.0 + errors[k, 0])
         turn = turn * (1.0 + errors[k, 1])
         task_i[_K] = k + 1
-    collided = _move_scan(
-        pose, pose, forward, turn, beams, walls, cell_start, gridf, gridi, obs
-    )
+    collided = _move_scan(pose, pose, forward, turn, beams, walls, cell_start, gridf, gridi, obs)
     if not collided:
         moves[task_i[_MOVES]] = action
         task_i[_MOVES] += 1
@@ -81,8 +79,16 @@ def peek(ws, action, obs):  # type: ignore[no-untyped-def]  # pragma: no cover -
     """The sensation ``action`` would produce (the nominal motion), into ``obs``."""
     pose, motion, beams, walls, cell_start, gridf, gridi, peek_pose = ws[:8]
     _move_scan(
-        pose, peek_pose, motion[action, 0], motion[action, 1], beams, walls, cell_start,
-        gridf, gridi, obs,
+        pose,
+        peek_pose,
+        motion[action, 0],
+        motion[action, 1],
+        beams,
+        walls,
+        cell_start,
+        gridf,
+        gridi,
+        obs,
     )
 
 

@@ -191,7 +191,11 @@ def compiled_learner(learner: SarsaLambda) -> CompiledLearner | NotCompiled:
                 [learner.alpha, learner.epsilon, learner.gamma, learner.lam, learner.trace_cutoff]
             ),
             np.array(
-                [learner.n_actions, int(learner.accumulating), int(learner.bootstrap_on_truncation)],
+                [
+                    learner.n_actions,
+                    int(learner.accumulating),
+                    int(learner.bootstrap_on_truncation),
+                ],
                 dtype=np.int64,
             ),
             learner._uniforms,
@@ -212,6 +216,4 @@ def compiled_learner(learner: SarsaLambda) -> CompiledLearner | NotCompiled:
         learner.episodes += 1
         learner._apply_schedules()
 
-    return CompiledLearner(
-        begin=begin, step=step, end=end, greedy=greedy, state=state, sync=sync
-    )
+    return CompiledLearner(begin=begin, step=step, end=end, greedy=greedy, state=state, sync=sync)

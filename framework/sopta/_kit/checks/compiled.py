@@ -98,15 +98,15 @@ def compiled_world_check(make: Maker, *, seed: int, steps: int) -> Callable[[], 
                 compiled.reset(np.random.default_rng([seed, k]))
                 ws = form.state()
         form.sync(ws, np.array([0, int(form.mark(ws))]))
-        expect(
-            _same(compiled.odometry, python.odometry), "the odometry at the end differs"
-        )
+        expect(_same(compiled.odometry, python.odometry), "the odometry at the end differs")
 
     return check
 
 
 # -- feature learner --------------------------------------------------------------------------
-def compiled_feature_learner_check(make: Maker, *, samples: FloatArray, seed: int) -> Callable[[], None]:
+def compiled_feature_learner_check(
+    make: Maker, *, samples: FloatArray, seed: int
+) -> Callable[[], None]:
     def check() -> None:
         learner = make(BuildContext(seed=seed, observation_size=samples.shape[1]))
         learner.partial_fit(samples)

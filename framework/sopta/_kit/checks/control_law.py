@@ -11,8 +11,8 @@ from ..._base.errors import SoptaError
 from ..._runtime.experience import TransitionRecorder
 from ..._runtime.interfaces import BuildContext, FeatureLearner, FloatArray, Step, World
 from ..._runtime.options import ControlLaw, LearnedControlLaw, OptionContext
-from .compiled import compiled_control_law_check
 from ._core import Maker, expect, expect_built
+from .compiled import compiled_control_law_check
 
 __all__ = ["control_law_checks"]
 

@@ -12,8 +12,8 @@ import numpy as np
 from ..._base.errors import SoptaError
 from ..._config.records import ComponentSpec
 from ..._runtime.interfaces import BuildContext, FeatureLearner, FloatArray
-from .compiled import compiled_feature_learner_check
 from ._core import Maker, Skip, bad_state_files, expect, expect_built, expect_soptaerror
+from .compiled import compiled_feature_learner_check
 
 __all__ = ["default_samples", "feature_learner_checks"]
 

@@ -10,8 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from ..._runtime.interfaces import BuildContext, Learner, State
-from .compiled import compiled_learner_check
 from ._core import Maker, bad_state_files, expect, expect_built, expect_soptaerror
+from .compiled import compiled_learner_check
 
 __all__ = ["learner_checks"]
 

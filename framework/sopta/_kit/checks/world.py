@@ -12,8 +12,8 @@ import numpy as np
 
 from ..._base.errors import SoptaError
 from ..._runtime.interfaces import BuildContext, Sensor, Step, World
-from .compiled import compiled_world_check
 from ._core import Maker, Skip, expect, expect_built, expect_soptaerror
+from .compiled import compiled_world_check
 
 __all__ = ["world_checks"]
 
