@@ -50,7 +50,6 @@ from __future__ import annotations
 
 import hashlib
 import importlib.util
-import inspect
 import os
 import sys
 import tempfile
@@ -370,7 +369,11 @@ def _kernel(
     if key in _KERNELS:
         return _KERNELS[key]
     directory = _cache_dir()
-    directory.mkdir(parents=True, exist_ok=True)
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+    except OSError:  # no writable home: the cache goes to the temporary directory
+        directory = Path(tempfile.gettempdir()) / "sopta-compiled"
+        directory.mkdir(parents=True, exist_ok=True)
     path = directory / f"episode_{key}.py"
     if not path.is_file() or path.read_text() != source:
         # atomic: processes that compile the same episode at once write the same text
@@ -778,8 +781,3 @@ def _raise(agent: Agent, error: int, at: int, obs: FloatArray) -> None:
     if error == 2:
         raise SoptaError(f"option {agent.options[at].name!r} ended without taking a step")
     raise SoptaError(f"a compiled control law asked for primitive {at}, outside the world's")
-
-
-def source_of(function: Any) -> str:
-    """The Python source of a compiled form's function (for messages and the kit)."""
-    return inspect.getsource(getattr(function, "py_func", function))

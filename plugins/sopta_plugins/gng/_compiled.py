@@ -3,8 +3,8 @@ one unit's activation and its prototype over the network's own arrays.
 
 ``fs = (wt, n_units, scratch)``: the transposed prototypes, the live units and the learner's
 scratch buffer. ``winner`` is the kernel :meth:`GrowingNeuralGas.winner` calls
-(``sopta.kernels.nearest_unit``) and ``activation`` computes the squared distances of every
-unit as ``activations_numba`` does, so both paths give the same bits.
+(``sopta.kernels.nearest_unit``) and ``activation`` sums one unit's squares in the order
+``activations_numba`` sums them, so both paths give the same bits.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import numpy as np
 from numba import njit
 
 from sopta.compiled import CompiledFeatures, NotCompiled
-from sopta.kernels import nearest_unit, squared_distances
+from sopta.kernels import nearest_unit
 
 if TYPE_CHECKING:
     from ._learner import GrowingNeuralGas
@@ -32,10 +32,17 @@ def winner(fs, x):  # type: ignore[no-untyped-def]  # pragma: no cover - compile
 
 @njit(cache=True)
 def activation(fs, x, unit):  # type: ignore[no-untyped-def]  # pragma: no cover - compiled
-    """``-||x - w_unit||``, the number ``GrowingNeuralGas.activation`` gives."""
-    wt, n, scratch = fs
-    squared_distances(wt, n, x, scratch)
-    return -np.sqrt(scratch[unit])
+    """``-||x - w_unit||``, the number ``GrowingNeuralGas.activation`` gives.
+
+    ``squared_distances`` (what the Python form computes, for every unit) adds each unit's
+    squares in input order from 0.0, eight inputs per pass but one after the other, so the
+    sum of one unit's squares in that order is the same number at 1/n_units of the work."""
+    wt = fs[0]
+    total = 0.0
+    for j in range(wt.shape[0]):
+        d = wt[j, unit] - x[j]
+        total += d * d
+    return -np.sqrt(total)
 
 
 @njit(cache=True)
