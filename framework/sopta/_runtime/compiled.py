@@ -107,6 +107,10 @@ LOOK = -2
 V_WINNER, V_COLLIDED, V_STEPS, V_UNIT = 0, 1, 2, 3
 _VIEW_SIZE = 4
 
+#: the longest episode the compiled path takes (its per-decision records are allocated for
+#: the world's step cap: 80 bytes a step)
+_MAX_RECORDED_STEPS = 1_000_000
+
 #: bump when the generated episode changes in a way the hashed sources do not show
 _TEMPLATE_VERSION = 1
 
@@ -251,6 +255,11 @@ def _make_plan(agent: Agent) -> _Plan | NotCompiled:
     world = _form(agent.world, "world")
     if isinstance(world, NotCompiled):
         return world
+    if world.max_steps > _MAX_RECORDED_STEPS:
+        return NotCompiled(
+            f"episodes of up to {world.max_steps} steps (the compiled path records at most "
+            f"{_MAX_RECORDED_STEPS} decisions per episode)"
+        )
     features = _form(agent.features, "feature learner")
     if isinstance(features, NotCompiled):
         return features
