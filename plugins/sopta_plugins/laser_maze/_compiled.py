@@ -116,10 +116,13 @@ def compiled_world(world: LaserMazeWorld) -> CompiledWorld | NotCompiled:
     from .world import _NOISE_BLOCK
 
     sim = world.sim
-    moves = np.zeros(world._max_steps + 1, dtype=np.int64)
-    fresh = np.empty((_NOISE_BLOCK, 2))
+    buffers: dict[str, np.ndarray] = {}  # allocated on the first episode
 
     def state() -> tuple[Any, ...]:
+        if not buffers:
+            buffers["moves"] = np.zeros(world._max_steps + 1, dtype=np.int64)
+            buffers["fresh"] = np.empty((_NOISE_BLOCK, 2))
+        moves, fresh = buffers["moves"], buffers["fresh"]
         errors = world._motion_errors
         k = world._motion_k
         if len(errors) != _NOISE_BLOCK:  # none drawn yet: the first step draws a block
@@ -162,7 +165,7 @@ def compiled_world(world: LaserMazeWorld) -> CompiledWorld | NotCompiled:
         if world._motion_noisy:
             world._motion_errors = errors
             world._motion_k = int(task_i[_K])
-        moved = moves[: int(task_i[_MOVES])].tolist()
+        moved = buffers["moves"][: int(task_i[_MOVES])].tolist()
         odometry = world._odometry
         if marks is None:
             for action in moved:
