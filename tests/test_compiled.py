@@ -121,6 +121,13 @@ def _episodes(agent: Any, n: int, **kwargs: Any) -> list[Any]:
         record = run_episode(agent, rng, episode=e, **kwargs)
         row = record.row()
         row.pop("wall_s")
+        # the recorded fields (record=True): trajectory, option starts and names, winners
+        row["recorded"] = [
+            record.trajectory,
+            record.option_starts,
+            record.option_names,
+            record.winners,
+        ]
         rows.append((row, None if record.views is None else record.views))
     return rows
 
@@ -157,7 +164,13 @@ def test_training_and_greedy_episodes_agree_with_the_views(actions: dict[str, An
     python.compiled = "off"
     assert episode_path(compiled)["path"] == "compiled"
     assert episode_path(python) == {"path": "interpreted", "reason": "forced off (compiled: off)"}
-    for kwargs in ({"views": True}, {"learn": False}, {"views": True, "random_start": True}):
+    for kwargs in (
+        {"views": True},
+        {"learn": False},
+        {"views": True, "random_start": True},
+        {"learn": False, "record": True},
+        {"record": True},
+    ):
         a, b = _episodes(python, 3, **kwargs), _episodes(compiled, 3, **kwargs)
         assert [r for r, _ in a] == [r for r, _ in b]
         assert all(_same_views(x, y) for (_, x), (_, y) in zip(a, b, strict=True))

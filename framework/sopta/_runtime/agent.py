@@ -233,12 +233,12 @@ def run_episode(
     observation: FloatArray = (
         world.reset(rng, random_start=True) if random_start else world.reset(rng)
     )
-    if not record:  # the whole episode in one compiled call when the agent has that path
-        compiled = compiled_episode(
-            agent, observation, episode=episode, learn=learn, views=views, start=start
-        )
-        if compiled is not None:
-            return EpisodeRecord(**compiled)
+    # the whole episode in one compiled call when the agent has that path (the same numbers)
+    compiled = compiled_episode(
+        agent, observation, episode=episode, learn=learn, views=views, start=start, record=record
+    )
+    if compiled is not None:
+        return EpisodeRecord(**compiled)
     ctx = OptionContext(
         world,
         agent.features,

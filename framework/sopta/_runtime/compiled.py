@@ -405,7 +405,7 @@ def _episode_source(refs: list[tuple[str, str, str]], n_laws: int) -> str:
     law_args = "".join(f", laws{k}" for k in range(n_laws))
     if n_laws == 0:
         execute = """
-        if _step(ws, fs, option_action[action], obs, view, si, sf):
+        if _step(ws, fs, option_action[action], obs, view, si, sf, trail):
             pass"""
     else:
         parts = []
@@ -426,7 +426,7 @@ def _episode_source(refs: list[tuple[str, str, str]], n_laws: int) -> str:
                     si[S_ERROR] = 3
                     si[S_ERROR_AT] = code
                     return
-                if _step(ws, fs, code, obs, view, si, sf):
+                if _step(ws, fs, code, obs, view, si, sf, trail):
                     break
                 if si[S_ERROR] != 0:
                     return"""
@@ -450,14 +450,15 @@ V_WINNER, V_COLLIDED, V_STEPS, V_UNIT = {V_WINNER}, {V_COLLIDED}, {V_STEPS}, {V_
 S_STEPS, S_COLLISIONS, S_TERMINATED, S_TRUNCATED, S_DONE, S_PEEKS, S_ERROR, S_ERROR_AT = (
     0, 1, 2, 3, 4, 5, 6, 7
 )
-S_DECISIONS = 8
+S_DECISIONS, S_TRAIL = 8, 9
 F_REWARD, F_DISCOUNT, F_RETURN, F_GAMMA = 0, 1, 2, 3
 
 
 @njit(cache=True)
-def _step(ws, fs, action, obs, view, si, sf):
+def _step(ws, fs, action, obs, view, si, sf, trail):
     """OptionContext.step: one primitive, the new winner, the option's discounted reward and
-    the episode's totals; returns whether the episode ended."""
+    the episode's totals (and the pose after it, recording); returns whether the episode
+    ended."""
     reward, terminated, truncated, collided = world_step(ws, action, obs)
     winner = feat_winner(fs, obs)
     if winner < 0:
@@ -470,6 +471,8 @@ def _step(ws, fs, action, obs, view, si, sf):
     sf[F_DISCOUNT] *= sf[F_GAMMA]
     view[V_STEPS] += 1
     si[S_STEPS] += 1
+    if si[S_TRAIL] != 0:
+        world_pose(ws, trail[si[S_STEPS]])
     sf[F_RETURN] += reward
     view[V_COLLIDED] = 1 if collided else 0
     if collided:
@@ -550,7 +553,7 @@ def _update_rules(before, option, here, blocker, blocked, loop_state, limit, cou
 
 @njit(cache=True)
 def _execute(ws, fs, action, option_action, n_primitives, obs, rows, act, proto, want, view,
-             si, sf{law_args}):
+             si, sf, trail{law_args}):
     view[V_STEPS] = 0
     sf[F_REWARD] = 0.0
     sf[F_DISCOUNT] = 1.0{execute}
@@ -559,7 +562,8 @@ def _execute(ws, fs, action, option_action, n_primitives, obs, rows, act, proto,
 @njit(cache=True)
 def episode(ws, fs, ls, option_action, gamma, learn, blocker, limit, blocked, loop_state,
             counts, offered, record, o_option, o_end, o_steps, o_return, o_pose, o_winner,
-            o_optsteps, o_marks, obs, rows, act, proto, want, view, si, sf{law_args}):
+            o_optsteps, o_marks, o_starts, trail, obs, rows, act, proto, want, view, si,
+            sf{law_args}):
     """One episode from the sensation in obs (the world was reset in Python)."""
     n_primitives = rows.shape[0] - 1
     sf[F_GAMMA] = gamma
@@ -577,6 +581,8 @@ def episode(ws, fs, ls, option_action, gamma, learn, blocker, limit, blocked, lo
         counts[:, :] = 0
     o_winner[0] = winner
     o_marks[0] = world_mark(ws)
+    if si[S_TRAIL] != 0:
+        world_pose(ws, trail[0])
     _offered(here, offered, blocker, blocked, loop_state, limit, counts)
     if learn:
         action = learn_begin(ls, here, offered)
@@ -584,8 +590,10 @@ def episode(ws, fs, ls, option_action, gamma, learn, blocker, limit, blocked, lo
         action = learn_greedy(ls, here, offered)
     decisions = 0
     while True:
+        if si[S_TRAIL] != 0:
+            world_pose(ws, o_starts[decisions])
         _execute(ws, fs, action, option_action, n_primitives, obs, rows, act, proto, want,
-                 view, si, sf{law_args})
+                 view, si, sf, trail{law_args})
         if si[S_ERROR] != 0:
             return
         if view[V_STEPS] == 0:
@@ -660,6 +668,7 @@ def compiled_episode(
     learn: bool,
     views: bool,
     start: float,
+    record: bool = False,
 ) -> dict[str, Any] | None:
     """The episode after ``World.reset`` gave ``observation``, on the compiled path, as the
     fields of its ``EpisodeRecord``; None when the agent takes the Python loop (then nothing
@@ -681,7 +690,7 @@ def compiled_episode(
             proto=np.empty(dim),
             want=np.zeros(n_primitives, dtype=np.bool_),
             view=np.zeros(_VIEW_SIZE, dtype=np.int64),
-            si=np.zeros(9, dtype=np.int64),
+            si=np.zeros(10, dtype=np.int64),
             sf=np.zeros(4),
             blocked=np.zeros(n_options, dtype=np.bool_),
             loop_state=np.full(1, -1, dtype=np.int64),
@@ -695,17 +704,20 @@ def compiled_episode(
             o_winner=np.zeros(cap + 1, dtype=np.int64),
             o_optsteps=np.zeros(cap, dtype=np.int64),
             o_marks=np.zeros(cap + 1, dtype=np.int64),
+            o_starts=np.zeros((cap, 3)),
+            trail=np.zeros((cap + 1, 3)),
         )
     obs = b["obs"]
     obs[:] = observation
     si, sf = b["si"], b["sf"]
     si[:] = 0
+    si[9] = int(record)  # S_TRAIL: the trajectory and the option starts are kept
     sf[:] = 0.0
     ws = plan.world.state()
     fs = plan.features.state()
     ls = plan.learner.state()
     law_states = [tuple(form.state() for form in forms) for forms in plan.laws]
-    record = learn and agent.causal_map is not None
+    recording = learn and agent.causal_map is not None
     plan.kernel(
         ws,
         fs,
@@ -719,7 +731,7 @@ def compiled_episode(
         b["loop_state"],
         b["counts"],
         b["offered"],
-        record,
+        recording,
         b["o_option"],
         b["o_end"],
         b["o_steps"],
@@ -728,6 +740,8 @@ def compiled_episode(
         b["o_winner"],
         b["o_optsteps"],
         b["o_marks"],
+        b["o_starts"],
+        b["trail"],
         obs,
         b["rows"],
         b["act"],
@@ -746,7 +760,7 @@ def compiled_episode(
     else:
         _raise(agent, error, int(si[7]), obs)
     terminated, truncated = bool(si[2]), bool(si[3])
-    if record and agent.causal_map is not None:
+    if recording and agent.causal_map is not None:
         agent.causal_map.record(
             transitions_of(
                 int(b["o_winner"][0]),
@@ -779,6 +793,19 @@ def compiled_episode(
         "wall_s": time.perf_counter() - start,
         "peeks": int(si[5]),
         "views": seen,
+        **(_recorded(agent, b, decisions, int(si[0])) if record else {}),
+    }
+
+
+def _recorded(agent: Agent, b: dict[str, Any], decisions: int, steps: int) -> dict[str, Any]:
+    """``run_episode(..., record=True)``'s fields: the pose after every step (from the start),
+    the pose and name of every option started, and the winners."""
+    names = [agent.options[int(o)].name for o in b["o_option"][:decisions]]
+    return {
+        "trajectory": b["trail"][: steps + 1].tolist(),
+        "option_starts": b["o_starts"][:decisions].tolist(),
+        "option_names": names,
+        "winners": b["o_winner"][: decisions + 1].tolist(),
     }
 
 
