@@ -179,6 +179,13 @@ def test_training_and_greedy_episodes_agree_with_the_views(actions: dict[str, An
     assert np.array_equal(python.world.odometry, compiled.world.odometry)
     assert python.learner._rng.bit_generator.state == compiled.learner._rng.bit_generator.state
     assert np.array_equal(python.causal_map.count, compiled.causal_map.count)
+    # a copy makes its own plan: its episodes change the copy, never the original
+    q = compiled.learner.q.copy()
+    clone = copy.deepcopy(compiled)
+    _episodes(clone, 1)
+    assert np.array_equal(compiled.learner.q, q)
+    assert clone.learner.episodes == compiled.learner.episodes + 1
+    assert episode_path(clone)["path"] == "compiled"
 
 
 def test_a_world_without_a_compiled_form_here_falls_back_and_says_why() -> None:

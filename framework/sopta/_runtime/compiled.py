@@ -54,6 +54,7 @@ import os
 import sys
 import tempfile
 import time
+import weakref
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -203,8 +204,10 @@ class _Plan:
     compile_s: float = 0.0
 
 
-#: where an agent keeps its plan (made on its first episode)
-_PLAN_ATTRIBUTE = "_compiled_plan"
+#: each agent's plan (made on its first episode), by id, with a weak reference to the agent
+#: (kept out of the agent itself: a copy of an agent must make its own plan, since a plan's
+#: forms read the components it was made from)
+_PLANS: dict[int, tuple[weakref.ref[Any], _Plan | NotCompiled]] = {}
 
 
 def _off(agent: Agent) -> str | None:
@@ -232,11 +235,13 @@ def _plan(agent: Agent) -> _Plan | NotCompiled:
     off = _off(agent)
     if off is not None:
         return NotCompiled(off)
-    cached: _Plan | NotCompiled | None = getattr(agent, _PLAN_ATTRIBUTE, None)
-    if cached is not None:
-        return cached
+    key = id(agent)
+    cached = _PLANS.get(key)
+    if cached is not None and cached[0]() is agent:
+        return cached[1]
     plan = _make_plan(agent)
-    setattr(agent, _PLAN_ATTRIBUTE, plan)
+    _PLANS[key] = (weakref.ref(agent), plan)
+    weakref.finalize(agent, _PLANS.pop, key, None)
     return plan
 
 
