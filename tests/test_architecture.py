@@ -172,12 +172,14 @@ ROOMS: dict[str, set[str]] = {
     "_base": set(),  # errors, input checks, safe state files, warnings, version
     "figures": set(),  # public: titles that wrap
     "jobs": {"_base"},  # public: runner helpers
+    "tracking": set(),  # public: the Tracker interface and the records trackers receive
     "_runtime": {"_base"},  # interfaces, options and their context, causal map, episode loop
     "kernels": {"_base", "_runtime"},  # public: compiled winner search
     "_config": {"_base", "_runtime"},  # safe YAML, plugin records and hooks, registry, models
     "_analysis": {"_base", "_runtime", "figures"},  # statistics, diagnostics, planning, figures
     "bench": {"_base", "_config", "jobs"},  # public: the benchmark harness
-    "_experiment": {"_base", "_runtime", "_config", "_analysis"},  # driver, jobs, store, ...
+    # driver, jobs, store, the trackers' feed, ...
+    "_experiment": {"_base", "_runtime", "_config", "_analysis", "tracking"},
     "_kit": {"_base", "_runtime", "_config", "jobs"},  # conformance checks and fakes
     "_bench": {"_base", "_runtime", "_config", "_experiment", "bench"},  # sopta bench agent
     "_cli": {"_base", "_runtime", "_config", "_analysis", "_experiment", "bench"},  # the verbs
@@ -342,7 +344,7 @@ def test_the_public_surface_is_pinned_and_imports_cleanly() -> None:
     assert sorted(sopta.__all__) == PUBLIC
     for name in sopta.__all__:
         assert hasattr(sopta, name), name
-    code = "import sopta, sopta.kernels, sopta.jobs, sopta.bench, sopta.testing"
+    code = "import sopta, sopta.kernels, sopta.jobs, sopta.bench, sopta.testing, sopta.tracking"
     result = subprocess.run(
         [sys.executable, "-W", "error", "-c", code], capture_output=True, text=True, check=False
     )

@@ -8,7 +8,8 @@ Helpers for particular kinds of plugin live in public submodules of their own:
 - :mod:`sopta.jobs`: job and thread helpers for runners;
 - :mod:`sopta.bench`: the harness for ``sopta bench`` benchmarks;
 - :mod:`sopta.figures`: figure titles that wrap instead of being cut off;
-- :mod:`sopta.testing`: fakes of every interface and the conformance kit (``check_world``, ...).
+- :mod:`sopta.testing`: fakes of every interface and the conformance kit (``check_world``, ...);
+- :mod:`sopta.tracking`: the interface of trackers (TensorBoard, MLflow) and what they receive.
 
 Each name is documented once, in docs/plugins.md ("The public API"). A name that left the top
 level raises an AttributeError that says where it lives now (a 0.x release keeps no aliases).
@@ -145,7 +146,7 @@ MOVED: dict[str, str] = {
 
 #: the public submodules, imported on first use (``sopta.testing`` works without an import of
 #: its own; ``sopta.envs`` imports Gymnasium only then)
-SUBMODULES = ("bench", "envs", "figures", "jobs", "kernels", "testing")
+SUBMODULES = ("bench", "envs", "figures", "jobs", "kernels", "testing", "tracking")
 
 
 def __getattr__(name: str) -> object:

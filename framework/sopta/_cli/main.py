@@ -218,6 +218,36 @@ def _parser() -> argparse.ArgumentParser:
     causal.add_argument("--condition", help="which condition (default: all with options)")
     causal.add_argument("--out", type=Path, help="the picture's PNG (one condition)")
     causal.add_argument("--json", action="store_true", help="print JSON")
+
+    replay = sub.add_parser(
+        "replay",
+        help="animate an episode a run kept (evaluation.keep_trajectories) on the world's map",
+        description=_filled(
+            "Animate one episode of one run from what the run recorded: the kept trajectory "
+            "(evaluation.keep_trajectories: [greedy, K, ...] in the config) and the world's "
+            "map. Each frame shows the robot, its laser beams, the option in force and the "
+            "state it ended in, the steps and the return so far. docs/tracking.md."
+        ),
+        epilog="examples:\n  sopta replay runs/sopta --out greedy.gif\n"
+        "  sopta replay runs/sopta --condition options --run 2 --episode 0 --out first.mp4",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    replay.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    replay.add_argument(
+        "--out", type=Path, required=True, help="FILE.gif, FILE.mp4 (needs ffmpeg) or FILE.png"
+    )
+    replay.add_argument("--run", type=int, default=0, help="which run (default 0)")
+    replay.add_argument("--condition", help="which condition (default: the first)")
+    replay.add_argument(
+        "--episode", default="greedy", help="'greedy' (default) or a training episode's number"
+    )
+    replay.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    replay.add_argument(
+        "--max-frames", type=int, default=120, help="at most this many frames (default 120)"
+    )
+    replay.add_argument(
+        "--frame", type=int, help="with --out FILE.png: the step drawn (default: last)"
+    )
     return parser
 
 
@@ -308,6 +338,19 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         return map_cli(
             args.dir, run=args.run, condition=args.condition, out=args.out, as_json=args.json
+        )
+    if command == "replay":
+        from .replay import replay_cli
+
+        return replay_cli(
+            args.dir,
+            args.out,
+            run=args.run,
+            condition=args.condition,
+            episode=args.episode,
+            fps=args.fps,
+            max_frames=args.max_frames,
+            frame=args.frame,
         )
     if command == "inspect":
         from .inspect import inspect_cli

@@ -24,6 +24,7 @@ KIND_HOOKS: dict[str, str] = {
     "runner": "sopta_runners",
     "causal_map": "sopta_causal_maps",
     "place_model": "sopta_place_models",
+    "tracker": "sopta_trackers",
 }
 #: every hook a plugin may implement
 HOOK_NAMES: tuple[str, ...] = (*KIND_HOOKS.values(), "sopta_benchmarks")
@@ -67,6 +68,11 @@ def sopta_causal_maps() -> list[ComponentSpec]:  # type: ignore[empty-body]
 @hookspec
 def sopta_place_models() -> list[ComponentSpec]:  # type: ignore[empty-body]
     """Place models of the topological level (``sopta.PlaceModel``)."""
+
+
+@hookspec
+def sopta_trackers() -> list[ComponentSpec]:  # type: ignore[empty-body]
+    """Trackers that follow an experiment as it runs (``sopta.tracking.Tracker``)."""
 
 
 @hookspec

@@ -117,8 +117,23 @@ class EvaluationConfig(_Strict):
         "first reached the goal; null: only after training",
     )
 
+    keep_trajectories: list[Literal["greedy"] | Annotated[int, Field(ge=0, lt=MAX_EPISODES)]] = (
+        Field(
+            default_factory=list,
+            description="episodes whose every step each run keeps for sopta replay (poses, "
+            "sensations, rewards, options): 'greedy' (the first greedy episode) and training "
+            "episode numbers (0-based); none by default",
+        )
+    )
+
     @model_validator(mode="after")
     def _greedy_episodes_need_greedy(self) -> EvaluationConfig:
+        if "greedy" in self.keep_trajectories and not self.greedy:
+            raise ValueError(
+                "keep_trajectories names 'greedy' with greedy: false (no greedy episode is run)"
+            )
+        if len(set(self.keep_trajectories)) != len(self.keep_trajectories):
+            raise ValueError("keep_trajectories names an episode twice")
         if not self.greedy and self.greedy_episodes != 1:
             raise ValueError(
                 f"greedy_episodes: {self.greedy_episodes} with greedy: false (no greedy episode "
@@ -299,6 +314,14 @@ def build_models(registry: Registry) -> ConfigModels:
             Field(None, description="load only these plugins (entry-point names)"),
         ),
         runner=(_union(runner_models, "runner"), runner_default),
+        tracking=(
+            list[_union(by_kind["tracker"], "tracker")],  # type: ignore[misc]
+            Field(
+                default_factory=list,
+                description="trackers that follow the experiment as it runs (tensorboard, "
+                "mlflow; docs/tracking.md); they change no result; none by default",
+            ),
+        ),
         evaluation=(EvaluationConfig, Field(default_factory=EvaluationConfig)),
         agent=(agent, Field(description="the base agent that every condition varies")),
         conditions=(
@@ -328,6 +351,7 @@ def build_models(registry: Registry) -> ConfigModels:
         "agent.places": "place_model",
         "agent.actions.laws.*": "control_law",
         "runner": "runner",
+        "tracking.*": "tracker",
     }
     return ConfigModels(experiment=experiment, agent=agent, positions=positions)
 
@@ -648,6 +672,9 @@ def _check_types(data: Any, registry: Registry, sources: SourceMap, fallback: st
                 checks.append((("agent", "actions", "laws", i), "control_law", law))
     if isinstance(data, dict) and "runner" in data:
         checks.append((("runner",), "runner", data["runner"]))
+    if isinstance(data, dict) and isinstance(data.get("tracking"), list):
+        for i, tracker in enumerate(data["tracking"]):
+            checks.append((("tracking", i), "tracker", tracker))
     for path, kind, section in checks:
         dotted = ".".join(str(p) for p in path)
         where = sources.get(path, fallback)
@@ -699,6 +726,9 @@ def _components_named(data: Any, sources: SourceMap, fallback: str) -> list[tupl
             for i, law in enumerate(actions["laws"]):
                 add((*prefix, "actions", "laws", i), "control_law", law)
     add(("runner",), "runner", data.get("runner"))
+    trackers = data.get("tracking")
+    for i, tracker in enumerate(trackers if isinstance(trackers, list) else []):
+        add(("tracking", i), "tracker", tracker)
     if not sets_map:
         where = sources.get(("plugins",), fallback)
         found.append(("causal_map", "transition_counts", f"{where}: agent.causal_map's default"))
@@ -758,6 +788,14 @@ def resolve(
         raise ConfigError(
             f"{where}: feature_sets: {config.runs} runs cannot be spread evenly over "
             f"{config.feature_sets} feature sets (runs must be a multiple of feature_sets)"
+        )
+    beyond = [k for k in config.evaluation.keep_trajectories if k != "greedy"]
+    beyond = [k for k in beyond if k >= config.episodes]
+    if beyond:
+        where = sources.get(("evaluation", "keep_trajectories"), origin)
+        raise ConfigError(
+            f"{where}: evaluation.keep_trajectories: episode {beyond[0]} is not a training "
+            f"episode (episodes: {config.episodes}, numbered 0..{config.episodes - 1})"
         )
     base_agent = data.get("agent", {})
     conditions: dict[str, Any] = {}

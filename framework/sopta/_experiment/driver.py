@@ -39,6 +39,7 @@ from .progress import Progress
 from .results_figures import draw_figures
 from .store import NOT_IDENTITY, ResultsStore, read_json, write_json
 from .summary import summarize_store
+from .tracking import build_trackers, feed_for
 
 __all__ = ["run_experiment"]
 
@@ -105,6 +106,7 @@ def run_experiment(
     ``overwrite`` moves what ``out`` holds aside and starts afresh."""
     registry = experiment.registry
     check_experiment(experiment)  # bad values are refused before the directory is touched
+    trackers = build_trackers(experiment)  # so is a tracker that cannot be built
     resolved = experiment.resolved_dict()
     inputs = input_digests(experiment)
     # the runner and the free-text description change no result: they are not part of the
@@ -129,7 +131,14 @@ def run_experiment(
     try:
         with _terminate_as_interrupt():
             return _run_locked(
-                experiment, store, meta, inputs, resuming=resuming, quiet=quiet, runner=runner
+                experiment,
+                store,
+                meta,
+                inputs,
+                resuming=resuming,
+                quiet=quiet,
+                runner=runner,
+                trackers=trackers,
             )
     except BaseException:
         if not resuming and store.commits == 0 and store.lock.held:
@@ -148,6 +157,7 @@ def _run_locked(
     resuming: bool,
     quiet: bool,
     runner: Runner | None,
+    trackers: list[Any] | None = None,
 ) -> dict[str, Any]:
     config = experiment.config
     registry = experiment.registry
@@ -223,6 +233,7 @@ def _run_locked(
                     greedy_every=config.evaluation.greedy_every,
                     greedy_episodes=config.evaluation.greedy_episodes,
                     greedy_starts=config.evaluation.greedy_starts,
+                    keep_trajectories=tuple(config.evaluation.keep_trajectories),
                     feature_set=feature_set_of(run, config.runs, config.feature_sets),
                     agent=agent,
                     config_dir=config_dir,
@@ -251,13 +262,20 @@ def _run_locked(
         checkpoint_wall()
         monitor.finished(f"feature set {job.feature_set} learned ({job.feature_hash})", jobs_total)
 
+    # trackers follow the task jobs' episode logs from this process (docs/tracking.md)
+    feed = feed_for(experiment, store, trackers or [], task_jobs, resuming=resuming)
+
     def run_done(index: int, result: dict[str, Any]) -> None:
         job = task_jobs[index]
         store.commit_run(job.condition, job.run, job.attempt, result)
+        if feed is not None:
+            feed.committed(job.condition, job.run, result)
         checkpoint_wall()
         monitor.finished(f"{job.condition} run {job.run} done", jobs_total)
 
     monitor.start()
+    if feed is not None:
+        feed.start()
     try:
         if feature_jobs:
             monitor.phase(f"learning {len(feature_jobs)} feature set(s)")
@@ -266,6 +284,10 @@ def _run_locked(
             f"{total_runs - len(task_jobs)}/{total_runs} runs already complete" if resuming else ""
         )
         runner.map(task_job, task_jobs, run_done)
+    except BaseException:
+        if feed is not None:
+            feed.abort()
+        raise
     finally:
         monitor.stop()
         runner.close()
@@ -283,4 +305,6 @@ def _run_locked(
         summary["grid"] = experiment.grid  # what `sopta compare` draws as the grid's table
     write_json(out / "summary.json", summary)
     draw_figures(store, registry)
+    if feed is not None:
+        feed.finish(summary, sorted((out / "figures").glob("*.png")))
     return summary

@@ -37,6 +37,7 @@ from .._runtime.options import LearnedControlLaw
 from .assembly import build_agent, build_world, learn_features, seeds_for
 from .preflight import verify_input_digests
 from .store import EpisodeLog, ResultsStore, file_sha256, read_json, write_json
+from .trajectories import save_trajectory, trajectory_name
 
 __all__ = [
     "FeatureJob",
@@ -137,6 +138,8 @@ class TaskJob:
     #: greedy episodes after training, and where they start ("start" or "random")
     greedy_episodes: int = 1
     greedy_starts: str = "start"
+    #: the episodes whose every step is kept (``greedy`` and training episode numbers)
+    keep_trajectories: tuple[int | str, ...] = ()
 
     @property
     def label(self) -> str:
@@ -301,9 +304,15 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     returns = []
     files: dict[str, str] = {}
     curve = _GreedyCurve(job.greedy_every, seeds["evaluation"], start)
+    # recording an episode's steps changes none of its numbers (the same draws, in order)
+    kept = {k for k in job.keep_trajectories if k != "greedy"}
     with EpisodeLog(run_dir / "episodes.csv") as log:
         for episode in range(job.episodes):
-            record = run_episode(agent, rng, episode=episode, views=with_views)
+            keep = episode in kept
+            record = run_episode(agent, rng, episode=episode, views=with_views, record=keep)
+            if keep:
+                save_trajectory(run_dir / trajectory_name(episode), record, episode)
+                files[trajectory_name(episode)] = file_sha256(run_dir / trajectory_name(episode))
             if record.views is not None:
                 views.append(record.views)
             returns.append(record.ret)
@@ -333,6 +342,9 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
             },
         )
         files["greedy.json"] = file_sha256(run_dir / "greedy.json")
+        if "greedy" in job.keep_trajectories:
+            save_trajectory(run_dir / trajectory_name("greedy"), record, "greedy")
+            files[trajectory_name("greedy")] = file_sha256(run_dir / trajectory_name("greedy"))
         evaluation = {
             "starts": job.greedy_starts,
             "episodes": [

@@ -452,7 +452,7 @@ class ResultsStore:
         run wrote, so that the next run into the directory starts as if it were empty."""
         for name in ("experiment.json", "config.yaml", "progress.json", "summary.json"):
             (self.root / name).unlink(missing_ok=True)
-        for name in ("features", "conditions", "figures"):
+        for name in ("features", "conditions", "figures", "tracking"):
             shutil.rmtree(self.root / name, ignore_errors=True)
         self.clean_leftovers()
         if created_root and not self._entries():
@@ -764,7 +764,7 @@ def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str,
 
 #: config keys that change no result: a resume never refuses over them (and they are not part
 #: of the config hash)
-NOT_IDENTITY = ("runner", "description")
+NOT_IDENTITY = ("runner", "description", "tracking")
 
 
 def config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

@@ -142,10 +142,24 @@ class EpisodeRecord:
     winners: list[int] | None = field(default=None, repr=False)
     #: the episode at the causal level (``run_episode(..., views=True)``), without sensations
     views: ViewEpisode | None = field(default=None, repr=False)
+    #: with ``record=True``: each step's reward, the sensation at each pose of the trajectory,
+    #: and each option's primitive steps (what ``sopta replay`` animates)
+    rewards: list[float] | None = field(default=None, repr=False)
+    observations: list[FloatArray] | None = field(default=None, repr=False)
+    option_steps: list[int] | None = field(default=None, repr=False)
 
     def row(self) -> dict[str, Any]:
         data = asdict(self)
-        for key in ("trajectory", "option_starts", "option_names", "winners", "views"):
+        for key in (
+            "trajectory",
+            "option_starts",
+            "option_names",
+            "winners",
+            "views",
+            "rewards",
+            "observations",
+            "option_steps",
+        ):
             data.pop(key)
         return data
 
@@ -240,6 +254,7 @@ def run_episode(
     starts: list[list[float]] | None = [] if record else None
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
+    option_steps: list[int] | None = [] if record else None
     # a place model is scored on the sensations too (the paper's state needs none)
     seen = _ViewRecorder(ctx, sensations=agent.places is not None) if views else None
     places = agent.places
@@ -261,6 +276,8 @@ def run_episode(
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
         decisions += 1
+        if option_steps is not None:
+            option_steps.append(ctx.steps)
         # the winner unless a place model says where the robot is (no call per step then)
         before, here = here, ctx.winner if places is None else agent.locate(ctx, action)
         if buffer is not None:
@@ -297,6 +314,9 @@ def run_episode(
         option_names=chosen,
         winners=winners,
         views=seen.episode() if seen is not None else None,
+        rewards=ctx.step_rewards,
+        observations=ctx.observations,
+        option_steps=option_steps,
     )
 
 

@@ -95,6 +95,8 @@ class OptionContext:
         terminated, truncated: the episode has ended (goal / step cap).
         collided: the last step collided.
         trajectory: list of poses after every step when recording, else None.
+        step_rewards, observations: when recording, each step's reward and the sensation
+            after it (the first observation is the episode's start), else None.
     """
 
     __slots__ = (
@@ -108,9 +110,11 @@ class OptionContext:
         "features",
         "gamma",
         "observation",
+        "observations",
         "peeks",
         "reward",
         "start_winner",
+        "step_rewards",
         "steps",
         "terminated",
         "train_features",
@@ -152,6 +156,8 @@ class OptionContext:
         self.truncated = False
         self.collided = False
         self.trajectory: list[FloatArray] | None = [world.pose] if record else None
+        self.step_rewards: list[float] | None = [] if record else None
+        self.observations: list[FloatArray] | None = [np.array(observation)] if record else None
 
     @property
     def done(self) -> bool:
@@ -187,6 +193,9 @@ class OptionContext:
         self.truncated = result.truncated
         if self.trajectory is not None:
             self.trajectory.append(self._world.pose)
+        if self.step_rewards is not None and self.observations is not None:
+            self.step_rewards.append(float(result.reward))
+            self.observations.append(np.array(observation))
         return not (result.terminated or result.truncated)
 
     def peek(self, action: int) -> FloatArray:
