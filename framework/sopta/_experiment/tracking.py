@@ -374,7 +374,8 @@ PICTURES = Path("tracking") / "causal_maps"
 
 def causal_map_picture(store: ResultsStore, condition: str, run: int) -> Path | None:
     """The option graph of a committed run's causal map on its world's map (what ``sopta
-    map`` draws), written under ``DIR/tracking/causal_maps``; None when the run has no
+    map`` draws), written to ``DIR/tracking/causal_maps/<condition>/run-<r>/causal_map.png``
+    (its name is the artifact's name); None when the run has no
     causal map or its world cannot draw."""
     from .._analysis.option_graph import plot_option_graph
     from .._config.models import build_models
@@ -398,7 +399,7 @@ def causal_map_picture(store: ResultsStore, condition: str, run: int) -> Path | 
     laws = [law["type"] for law in agent["actions"].get("laws", [])]
     names = option_names(world.action_names, laws) if laws else list(world.action_names)
     greedy = store.read_greedy(condition, run)
-    target = store.root / PICTURES / condition / f"run-{run}.png"
+    target = store.root / PICTURES / condition / f"run-{run}" / "causal_map.png"
     target.parent.mkdir(parents=True, exist_ok=True)
     try:
         plot_option_graph(

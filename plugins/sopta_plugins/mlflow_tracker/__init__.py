@@ -49,14 +49,14 @@ class MlflowConfig(ComponentConfig):
         ge=0,
         le=20,
         description="HTTP retries of each request to a tracking server "
-        "(MLFLOW_HTTP_REQUEST_MAX_RETRIES, set for this process)",
+        "(MLFLOW_HTTP_REQUEST_MAX_RETRIES while this tracker sends)",
     )
-    timeout_s: float = Field(
-        30.0,
-        gt=0.0,
-        le=3600.0,
+    timeout_s: int = Field(
+        30,
+        ge=1,
+        le=3600,
         description="seconds before a request to a tracking server times out "
-        "(MLFLOW_HTTP_REQUEST_TIMEOUT, set for this process)",
+        "(MLFLOW_HTTP_REQUEST_TIMEOUT while this tracker sends)",
     )
 
 

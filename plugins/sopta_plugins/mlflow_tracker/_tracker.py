@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import os
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeVar
 
 from mlflow.entities import Metric, Param
 from mlflow.tracking import MlflowClient
@@ -44,12 +47,43 @@ TAG_DIR, TAG_CONDITION, TAG_RUN, TAG_KIND = (
 )
 
 
+F = TypeVar("F", bound=Callable[..., Any])
+
+
+@contextlib.contextmanager
+def _environment(values: dict[str, str]) -> Iterator[None]:
+    saved = {name: os.environ.get(name) for name in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for name, value in saved.items():
+            if value is None:
+                os.environ.pop(name, None)
+            else:
+                os.environ[name] = value
+
+
+def _sending(method: F) -> F:
+    """Run a tracker method with this tracker's retries and timeout: MLflow reads them from
+    the environment per request, so a server that is gone fails in seconds, not minutes, and
+    two mlflow trackers each keep their own (sopta calls trackers one at a time)."""
+
+    @functools.wraps(method)
+    def wrapper(self: MlflowTracker, *args: Any, **kwargs: Any) -> Any:
+        settings = {
+            "MLFLOW_HTTP_REQUEST_MAX_RETRIES": str(self.config.max_retries),
+            "MLFLOW_HTTP_REQUEST_TIMEOUT": str(self.config.timeout_s),
+        }
+        with _environment(settings):
+            return method(self, *args, **kwargs)
+
+    return wrapper  # type: ignore[return-value]
+
+
 class MlflowTracker(Tracker):
     def __init__(self, config: MlflowConfig) -> None:
         self.config = config
-        # MLflow reads these per request: a server that is gone fails fast, not after minutes
-        os.environ["MLFLOW_HTTP_REQUEST_MAX_RETRIES"] = str(config.max_retries)
-        os.environ["MLFLOW_HTTP_REQUEST_TIMEOUT"] = str(config.timeout_s)
         self.client: MlflowClient | None = None
         self.experiment_id = ""
         self.results_dir = ""
@@ -60,6 +94,7 @@ class MlflowTracker(Tracker):
         self._last_flush = time.monotonic()
 
     # -- the Tracker interface -------------------------------------------------------------
+    @_sending
     def start_experiment(self, experiment: ExperimentStarted) -> None:
         uri = self.config.tracking_uri or os.environ.get("MLFLOW_TRACKING_URI")
         local = uri is None
@@ -84,6 +119,7 @@ class MlflowTracker(Tracker):
             )
             self.experiment_id = self.client.create_experiment(name, artifact_location=artifacts)
 
+    @_sending
     def start_run(self, run: RunStarted) -> None:
         client = self._client()
         parent = self._parent(run.condition)
@@ -107,6 +143,7 @@ class MlflowTracker(Tracker):
         for i in range(0, len(items), _BATCH_PARAMS):
             client.log_batch(run_id, params=items[i : i + _BATCH_PARAMS])
 
+    @_sending
     def log_episode(self, episode: EpisodeLogged) -> None:
         run_id = self._runs[(episode.condition, episode.run)]
         stamp = int(time.time() * 1000)
@@ -117,6 +154,7 @@ class MlflowTracker(Tracker):
         if time.monotonic() - self._last_flush >= self.config.flush_s:
             self._flush()
 
+    @_sending
     def end_run(self, run: RunFinished) -> None:
         client = self._client()
         run_id = self._runs.pop((run.condition, run.run))
@@ -129,6 +167,7 @@ class MlflowTracker(Tracker):
             client.log_artifact(run_id, str(artifact.path))
         client.set_terminated(run_id, "FINISHED")
 
+    @_sending
     def end_experiment(self, experiment: ExperimentFinished) -> None:
         client = self._client()
         stamp = int(time.time() * 1000)
@@ -142,6 +181,7 @@ class MlflowTracker(Tracker):
             client.set_terminated(parent, "FINISHED")
         self._parents.clear()
 
+    @_sending
     def close(self) -> None:
         """Runs still open (the experiment stopped early) are marked KILLED; a resume
         replaces them."""
