@@ -4,12 +4,15 @@ One small experiment of the paper's config (the real laser world, GNG, SARSA(lam
 runner; with trackers, two worker processes running both conditions at once) runs three times:
 without trackers (the reference); with a TensorBoard tracker, an MLflow tracker sending to an
 MLflow server this module starts on 127.0.0.1 (SQLite backend in a temporary directory) and an
-MLflow tracker pointing at a port where no server listens; and once more with ``--resume`` after one run is made to look
-interrupted. TensorBoard's own event reader and MLflow's client then read back what arrived.
+MLflow tracker pointing at a port where no server listens; and once more with ``--resume``
+after one run is made to look interrupted. TensorBoard's own event reader and MLflow's client
+then read back what arrived. It is one test (its checks are the functions below) so that
+pytest-xdist runs the experiments and the server once, not once per worker.
 """
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import json
 import os
@@ -30,8 +33,16 @@ import sopta
 from sopta._cli.main import main
 from sopta._config.models import load_experiment
 from sopta._experiment.driver import run_experiment
-from sopta._experiment.store import ResultsStore
-from sopta._experiment.tracking import TrackerWarning, flat_params
+from sopta._experiment.store import EpisodeLog, ResultsStore
+from sopta._experiment.tracking import TrackerWarning, TrackingFeed, flat_params
+from sopta.tracking import (
+    EpisodeLogged,
+    ExperimentFinished,
+    ExperimentStarted,
+    RunFinished,
+    RunStarted,
+    Tracker,
+)
 
 tensorboard = pytest.importorskip("tensorboard")
 mlflow = pytest.importorskip("mlflow")
@@ -126,9 +137,8 @@ def _tracking(server: str, dead: str) -> str:
     )
 
 
-@pytest.fixture(scope="module")
-def sweep(tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict[str, Any]]:
-    root = tmp_path_factory.mktemp("tracking")
+@contextlib.contextmanager
+def _sweep(root: Path) -> Iterator[dict[str, Any]]:
     server = _Server(root)  # boots while the reference runs
     try:
         reference_dir = root / "reference"
@@ -186,7 +196,7 @@ def _result(out: Path, condition: str, run: int) -> dict[str, Any]:
     return json.loads((out / "conditions" / condition / f"run-{run}" / "result.json").read_text())
 
 
-def test_a_tracker_changes_no_number(sweep: dict[str, Any]) -> None:
+def _check_a_tracker_changes_no_number(sweep: dict[str, Any]) -> None:
     reference, tracked = sweep["reference"], sweep["tracked"]
     for condition in CONDITIONS:
         assert (
@@ -209,7 +219,7 @@ def _accumulator(path: Path) -> EventAccumulator:
     return accumulator
 
 
-def test_tensorboard_reads_every_episode_the_hparams_and_the_final_figures(
+def _check_tensorboard_reads_every_episode_the_hparams_and_the_final_figures(
     sweep: dict[str, Any],
 ) -> None:
     out = sweep["tracked_dir"]
@@ -262,7 +272,7 @@ def _mlflow_runs(client: MlflowClient, view: int = ViewType.ACTIVE_ONLY) -> list
     return list(client.search_runs([experiment.experiment_id], run_view_type=view))
 
 
-def test_mlflow_server_gets_every_run_nested_with_params_and_metrics(
+def _check_mlflow_server_gets_every_run_nested_with_params_and_metrics(
     sweep: dict[str, Any],
 ) -> None:
     client, out = sweep["client"], sweep["tracked_dir"]
@@ -306,7 +316,7 @@ def test_mlflow_server_gets_every_run_nested_with_params_and_metrics(
     assert len(deleted) == 1
 
 
-def test_a_failing_tracker_warns_once_and_the_run_finishes_intact(sweep: dict[str, Any]) -> None:
+def _check_a_failing_tracker_warns_once_and_the_run_finishes_intact(sweep: dict[str, Any]) -> None:
     for caught in sweep["warnings"]:
         failures = [w for w in caught if issubclass(w.category, TrackerWarning)]
         assert len(failures) == 1, [str(w.message) for w in failures]
@@ -317,9 +327,10 @@ def test_a_failing_tracker_warns_once_and_the_run_finishes_intact(sweep: dict[st
     assert (out / "summary.json").is_file()
 
 
-def test_replay_animates_a_kept_episode(sweep: dict[str, Any], tmp_path: Path) -> None:
+def _check_replay_animates_a_kept_episode(sweep: dict[str, Any], tmp_path: Path) -> None:
     from PIL import Image
 
+    tmp_path.mkdir()
     out = sweep["tracked_dir"]
     gif = tmp_path / "greedy.gif"
     replay = ["replay", str(out), "--condition", "options", "--max-frames", "6", "--out", str(gif)]
@@ -340,15 +351,28 @@ def test_replay_animates_a_kept_episode(sweep: dict[str, Any], tmp_path: Path) -
         assert image.format == "PNG"
 
 
-def test_replay_of_a_run_that_kept_nothing_says_how_to_keep_it(
+def _check_replay_of_a_run_that_kept_nothing_says_how_to_keep_it(
     sweep: dict[str, Any], capsys: pytest.CaptureFixture[str]
 ) -> None:
+    capsys.readouterr()
     out = sweep["reference_dir"]
     assert main(["replay", str(out), "--out", str(out.parent / "x.gif")]) == 2
     error = capsys.readouterr().err
     assert "kept no trajectory of the greedy episode (kept: none)" in error
     assert "keep_trajectories: [greedy]" in error
     assert not (out.parent / "x.gif").exists()
+
+
+def test_a_sweep_followed_by_tensorboard_and_a_local_mlflow_server(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with _sweep(tmp_path) as sweep:
+        _check_a_tracker_changes_no_number(sweep)
+        _check_tensorboard_reads_every_episode_the_hparams_and_the_final_figures(sweep)
+        _check_mlflow_server_gets_every_run_nested_with_params_and_metrics(sweep)
+        _check_a_failing_tracker_warns_once_and_the_run_finishes_intact(sweep)
+        _check_replay_animates_a_kept_episode(sweep, tmp_path / "replays")
+        _check_replay_of_a_run_that_kept_nothing_says_how_to_keep_it(sweep, capsys)
 
 
 def test_tracking_config_errors_say_where(tmp_path: Path) -> None:
@@ -373,3 +397,67 @@ def test_a_grid_condition_sends_its_values_as_overrides() -> None:
         overrides = condition_overrides(experiment, name)
         for key, value in point["values"].items():
             assert overrides[key] == value
+
+
+class _Recorder(Tracker):
+    """Writes down every call it receives, in order."""
+
+    def __init__(self) -> None:
+        self.calls: list[tuple[str, Any]] = []
+
+    def start_experiment(self, experiment: ExperimentStarted) -> None:
+        self.calls.append(("start_experiment", experiment.experiment))
+
+    def start_run(self, run: RunStarted) -> None:
+        self.calls.append(("start_run", run.name))
+
+    def log_episode(self, episode: EpisodeLogged) -> None:
+        self.calls.append(("log_episode", episode.episode))
+
+    def end_run(self, run: RunFinished) -> None:
+        self.calls.append(("end_run", run.metrics["final_return"]))
+
+    def end_experiment(self, experiment: ExperimentFinished) -> None:
+        self.calls.append(("end_experiment", experiment.experiment))
+
+
+def test_the_feed_sends_each_episode_as_its_row_is_written_before_the_run_commits(
+    tmp_path: Path,
+) -> None:
+    store = ResultsStore(tmp_path)
+    attempt = store.begin_run("c", 0, "a1")
+    started = ExperimentStarted("demo", tmp_path, ("c",), 1, 3, False)
+    recorder = _Recorder()
+    feed = TrackingFeed([("recorder", recorder)], store, started)
+    run = RunStarted("demo", "c", 0, {"seed": 0}, {}, 0, "h")
+    feed.follow("c", 0, "a1", run)
+    feed.start()
+    feed._stop_thread()  # the test drains by hand: no timing in it
+
+    def row(episode: int) -> dict[str, Any]:
+        return {
+            "episode": episode, "ret": float(episode), "steps": 5, "decisions": 2,
+            "collisions": 0, "reached_goal": False, "wall_s": 0.1, "peeks": 0,
+        }  # fmt: skip
+
+    with EpisodeLog(attempt / "episodes.csv") as log:
+        feed._drain()  # only the header: the run has not started for the trackers yet
+        assert recorder.calls == [("start_experiment", "demo")]
+        log.append(row(0))
+        log.append(row(1))
+        feed._drain()
+        assert recorder.calls[1:] == [
+            ("start_run", "c/run-0"),
+            ("log_episode", 0),
+            ("log_episode", 1),
+        ]
+        log._handle.write("2,2.0,5,")  # a row half-written: not sent until it is whole
+        log._handle.flush()
+        feed._drain()
+        assert len(recorder.calls) == 4
+    with (attempt / "episodes.csv").open("ab") as handle:
+        handle.write(b"2,0,False,0.1,0\r\n")  # the row made whole
+    attempt.rename(store.run_dir("c", 0))  # what the driver's commit does
+    feed.committed("c", 0, {"final_return": 1.5})
+    feed.finish({"conditions": {}}, [])
+    assert recorder.calls[4:] == [("log_episode", 2), ("end_run", 1.5), ("end_experiment", "demo")]
