@@ -277,8 +277,8 @@ def _check_mlflow_server_gets_every_run_nested_with_params_and_metrics(
 ) -> None:
     client, out = sweep["client"], sweep["tracked_dir"]
     runs = _mlflow_runs(client)
-    parents = {r.info.run_name: r for r in runs if r.data.tags.get("sopta.kind") == "condition"}
-    children = [r for r in runs if r.data.tags.get("sopta.kind") == "run"]
+    parents = {r.info.run_name: r for r in runs if r.data.tags.get("sopta/kind") == "condition"}
+    children = [r for r in runs if r.data.tags.get("sopta/kind") == "run"]
     assert set(parents) == set(CONDITIONS)
     # one MLflow run per (condition, run): the redone run is there once
     assert sorted(r.info.run_name for r in children) == sorted(
@@ -286,7 +286,7 @@ def _check_mlflow_server_gets_every_run_nested_with_params_and_metrics(
     )
     agents = json.loads((out / "experiment.json").read_text())["config"]["conditions_resolved"]
     for child in children:
-        condition, run = child.data.tags["sopta.condition"], int(child.data.tags["sopta.run"])
+        condition, run = child.data.tags["sopta/condition"], int(child.data.tags["sopta/run"])
         assert child.data.tags["mlflow.parentRunId"] == parents[condition].info.run_id
         assert child.info.status == "FINISHED"
         params = child.data.params

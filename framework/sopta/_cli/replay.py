@@ -134,7 +134,7 @@ def _animate(
     from matplotlib.figure import Figure
     from matplotlib.patches import Polygon
 
-    fig = Figure(figsize=(6.4, 4.6), dpi=72)
+    fig = Figure(figsize=(6.4, 5.0), dpi=72)
     ax = fig.add_subplot()
     try:
         world.draw(ax)
@@ -153,10 +153,9 @@ def _animate(
     beam_lines = ax.plot([], [], "-", color="tab:red", lw=0.4, alpha=0.5)[0] if beams else None
     robot = Polygon(np.zeros((3, 2)), closed=True, color="black", zorder=5)
     ax.add_patch(robot)
-    text = ax.text(
-        0.01, 0.99, "", transform=ax.transAxes, va="top", ha="left", fontsize=8,
-        family="monospace", bbox={"facecolor": "white", "alpha": 0.85, "edgecolor": "none"},
-    )  # fmt: skip
+    # the numbers go below the map, where they never hide the robot
+    fig.subplots_adjust(left=0.08, right=0.98, top=0.93, bottom=0.25)
+    text = fig.text(0.08, 0.02, "", va="bottom", ha="left", fontsize=8, family="monospace")
     size = 0.18 * max(np.ptp(ax.get_xlim()), np.ptp(ax.get_ylim())) / 10
 
     def draw(step: int) -> None:

@@ -30,6 +30,7 @@ _KIND_TITLES = {
     "control_law": "Control laws (`agent.actions.laws[]`)",
     "learner": "Learners (`agent.learner`)",
     "runner": "Runners (`runner`)",
+    "tracker": "Trackers (`tracking[]`)",
 }
 
 

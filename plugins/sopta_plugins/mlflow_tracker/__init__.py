@@ -8,8 +8,8 @@ goal flag as metrics at step = episode (sent in batches as the episodes are logg
 run's final figures at its end and its causal map picture as an artifact; the parents get the
 summary's figures and the experiment's figures. The tracking URI is ``tracking_uri``, else
 ``MLFLOW_TRACKING_URI``, else a local SQLite store in ``DIR/tracking/mlflow.db`` (artifacts in
-``DIR/tracking/mlflow-artifacts``). Runs are found again by tags (``sopta.results_dir``,
-``sopta.condition``, ``sopta.run``): a run that ``--resume`` redoes replaces the one its
+``DIR/tracking/mlflow-artifacts``). Runs are found again by tags (``sopta/results_dir``,
+``sopta/condition``, ``sopta/run``): a run that ``--resume`` redoes replaces the one its
 interrupted attempt logged. Needs the ``mlflow`` package (the ``mlflow`` extra), imported only
 when the tracker is built. See docs/tracking.md.
 """

@@ -40,10 +40,10 @@ EPISODE_METRICS = {
 _BATCH_METRICS, _BATCH_PARAMS, _PARAM_LENGTH = 1000, 100, 6000
 #: the tags that find a run again (a resume replaces the run, never adds one beside it)
 TAG_DIR, TAG_CONDITION, TAG_RUN, TAG_KIND = (
-    "sopta.results_dir",
-    "sopta.condition",
-    "sopta.run",
-    "sopta.kind",
+    "sopta/results_dir",
+    "sopta/condition",
+    "sopta/run",
+    "sopta/kind",
 )
 
 
