@@ -273,6 +273,7 @@ def build_models(registry: Registry) -> ConfigModels:
         ),
     )
     runner_models = by_kind["runner"]
+    tracker_union = _union(by_kind["tracker"], "tracker")
     runner_default: Any = ...
     if any(m.model_fields["type"].default == "local" for m in runner_models):
         local = next(m for m in runner_models if m.model_fields["type"].default == "local")
@@ -315,7 +316,7 @@ def build_models(registry: Registry) -> ConfigModels:
         ),
         runner=(_union(runner_models, "runner"), runner_default),
         tracking=(
-            list[_union(by_kind["tracker"], "tracker")],  # type: ignore[misc]
+            list[tracker_union],  # type: ignore[valid-type]
             Field(
                 default_factory=list,
                 description="trackers that follow the experiment as it runs (tensorboard, "

@@ -19,6 +19,7 @@ the tracker, closes it and sends it nothing more; the experiment and its files g
 from __future__ import annotations
 
 import csv
+import functools
 import io
 import json
 import queue
@@ -310,7 +311,7 @@ class TrackingFeed:
         for row in csv.DictReader(io.StringIO("\n".join(lines)), fieldnames=followed.header):
             episode = _episode(followed, row)
             if episode is not None:
-                self._send("log_episode", lambda t, e=episode: t.log_episode(e))
+                self._send("log_episode", functools.partial(_log_episode, episode=episode))
 
     def _start_run(self, followed: _Followed) -> None:
         followed.sent_start = True
@@ -344,11 +345,15 @@ class TrackingFeed:
     def _send(self, what: str, call: Callable[[Tracker], None]) -> None:
         with self._lock:
             for guard in self.guards:
-                guard.call(what, lambda g=guard: call(g.tracker))
+                guard.call(what, functools.partial(call, guard.tracker))
 
     def _close(self) -> None:
         for guard in self.guards:
             guard.call("close", guard.tracker.close)
+
+
+def _log_episode(tracker: Tracker, *, episode: EpisodeLogged) -> None:
+    tracker.log_episode(episode)
 
 
 def _episode(followed: _Followed, row: Mapping[str, str | None]) -> EpisodeLogged | None:
