@@ -461,3 +461,43 @@ def test_the_feed_sends_each_episode_as_its_row_is_written_before_the_run_commit
     feed.committed("c", 0, {"final_return": 1.5})
     feed.finish({"conditions": {}}, [])
     assert recorder.calls[4:] == [("log_episode", 2), ("end_run", 1.5), ("end_experiment", "demo")]
+
+
+def test_a_tracker_that_cannot_write_warns_once_and_is_switched_off(tmp_path: Path) -> None:
+    from sopta_plugins.tensorboard_tracker import TensorBoardConfig
+    from sopta_plugins.tensorboard_tracker._tracker import TensorBoardTracker
+
+    blocked = tmp_path / "a-file"
+    blocked.write_text("not a directory")  # as a full or read-only disk: writing fails
+    tracker = TensorBoardTracker(TensorBoardConfig(log_dir=str(blocked / "tb")))
+    store = ResultsStore(tmp_path / "results")
+    started = ExperimentStarted("demo", store.root, ("c",), 1, 3, False)
+    feed = TrackingFeed([("tensorboard", tracker)], store, started)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        feed.start()
+        feed.committed("c", 0, {"final_return": 0.0})
+        feed.finish({"conditions": {}}, [])
+    messages = [str(w.message) for w in caught if issubclass(w.category, TrackerWarning)]
+    assert len(messages) == 1
+    assert "tracker 'tensorboard' failed in start_experiment" in messages[0]
+
+
+def test_validate_refuses_a_tracker_it_cannot_build(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_tensorboard(name: str, *args: Any, **kwargs: Any) -> Any:
+        if name.startswith("tensorboard"):
+            raise ImportError(f"No module named {name!r}")
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_tensorboard)
+    for module in [m for m in sys.modules if m.startswith("sopta_plugins.tensorboard_tracker.")]:
+        monkeypatch.delitem(sys.modules, module)
+    code = main(["validate", str(PAPER), "--set", "tracking=[{type: tensorboard}]"])
+    assert code == 2
+    assert "install it with pip install 'sopta[tensorboard]'" in capsys.readouterr().err

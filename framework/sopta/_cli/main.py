@@ -369,12 +369,14 @@ def _validate(files: Sequence[Path], overrides: Sequence[str]) -> int:
     size): a config that validates starts without a configuration error."""
     from .._config.models import load_experiment
     from .._experiment.preflight import check_experiment
+    from .._experiment.tracking import build_trackers
 
     failures = 0
     for path in files:
         try:
             experiment = load_experiment(path, overrides)
             check_experiment(experiment)
+            build_trackers(experiment)  # a tracker whose package is missing, say
         except SoptaError as exc:
             failures += 1
             print(f"{exc}", file=sys.stderr)
