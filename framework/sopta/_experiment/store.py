@@ -16,11 +16,14 @@ Layout of DIR::
         policy.*                 the learner's final state
         greedy.json              the greedy evaluation episode, with its trajectory
         causal_map.npz           every option executed while learning (``sopta inspect``)
+        trajectory-*.npz         the episodes ``evaluation.keep_trajectories`` keeps, step by
+                                 step (``sopta replay``)
         result.json              written last: the run's numbers, the row count of
                                  episodes.csv and the sha256 of every file of the run
     conditions/<name>/.run-<r>.<attempt>/   a run being written (never read as a result)
     summary.json                 written at the end (atomically)
     figures/*.png
+    tracking/                    the trackers' own files (TensorBoard, MLflow); no result
 
 Integrity rules:
 

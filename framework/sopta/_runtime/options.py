@@ -191,12 +191,15 @@ class OptionContext:
         self.collisions += result.collided
         self.terminated = result.terminated
         self.truncated = result.truncated
-        if self.trajectory is not None:
+        if self.trajectory is not None:  # recording: one test per step, none more
             self.trajectory.append(self._world.pose)
-        if self.step_rewards is not None and self.observations is not None:
-            self.step_rewards.append(float(result.reward))
-            self.observations.append(np.array(observation))
+            self._record_step(result.reward, observation)
         return not (result.terminated or result.truncated)
+
+    def _record_step(self, reward: float, observation: FloatArray) -> None:
+        if self.step_rewards is not None and self.observations is not None:
+            self.step_rewards.append(float(reward))
+            self.observations.append(np.array(observation))
 
     def peek(self, action: int) -> FloatArray:
         """The sensation ``action`` would produce, without moving.
