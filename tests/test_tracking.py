@@ -501,3 +501,15 @@ def test_validate_refuses_a_tracker_it_cannot_build(
     code = main(["validate", str(PAPER), "--set", "tracking=[{type: tensorboard}]"])
     assert code == 2
     assert "install it with pip install 'sopta[tensorboard]'" in capsys.readouterr().err
+
+
+def test_replay_refuses_an_mp4_without_ffmpeg_and_an_unknown_format(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import shutil
+
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert main(["replay", str(tmp_path), "--out", str(tmp_path / "a.mp4")]) == 2
+    assert "an .mp4 needs ffmpeg on PATH (none found); write a .gif" in capsys.readouterr().err
+    assert main(["replay", str(tmp_path), "--out", str(tmp_path / "a.avi")]) == 2
+    assert "write a .gif, an .mp4 or a .png" in capsys.readouterr().err
