@@ -1,0 +1,259 @@
+"""What the SSH's hand-made control laws read in one laser scan.
+
+The Spatial Semantic Hierarchy's control level (Kuipers, AIJ 119, 2000) moves the robot with
+two kinds of law: *path following*, which keeps to a path (here the midline of a corridor,
+"balancing the clearances" to the walls on either side), and *hill climbing* on a
+distinctiveness measure, which carries it to an isolated distinctive state. Both read the
+scan through a handful of numbers, computed here in one pass over the beams:
+
+* ``left``, ``right``: the clearance perpendicular to the heading on either side (the median
+  of the three beams nearest +90 / -90 degrees), metres;
+* ``front``: the free distance straight ahead of the robot's body (the smallest forward offset
+  ``r cos b`` of the beams within ``front_deg`` of the heading);
+* ``tilt_left``, ``tilt_right``: the robot's heading relative to the wall on that side (radians,
+  counter-clockwise positive), from a least-squares line through the side's beams between
+  ``fit_deg`` and 90 degrees, or NaN where those hits are not one straight wall (an opening);
+* ``far_left``, ``far_right``: the forward offset of the nearest wall point on that side whose
+  lateral offset is at most ``threshold`` and that lies more than ``min_ahead`` ahead (where
+  the side wall resumes past an opening, or the wall ahead; ``min_ahead`` leaves out the
+  opening's near edge, just passed), infinity where there is none;
+* ``nearest``: the smallest range (the clearance in the field of view).
+
+The robot's frame: x ahead, y to the left; a beam at bearing ``b`` with range ``r`` hits the
+point ``(r cos b, r sin b)``. A reading at the sensor's maximum is no hit.
+
+``summarise`` is a numba kernel (the laws call it on every primitive step);
+``summarise_reference`` is its pure-numpy reference, and a test checks that they agree.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from sopta import FloatArray, SoptaError
+
+__all__ = [
+    "FIELDS",
+    "ScanGeometry",
+    "summarise",
+    "summarise_reference",
+]
+
+#: the summary's entries, in order
+FIELDS = (
+    "left",
+    "right",
+    "front",
+    "tilt_left",
+    "tilt_right",
+    "far_left",
+    "far_right",
+    "nearest",
+)
+LEFT, RIGHT, FRONT, TILT_LEFT, TILT_RIGHT, FAR_LEFT, FAR_RIGHT, NEAREST = range(len(FIELDS))
+
+#: a side's wall counts as one straight line when every fitted hit lies within this (m)
+_STRAIGHT_M = 0.05
+
+
+class ScanGeometry:
+    """The bearings of a scan's beams and what the summary needs of them.
+
+    Args:
+        angles: the bearing of each beam (radians, ascending from the right), or None for
+            ``n`` beams spread evenly over ``fov_deg`` (a sensor that gives no bearings).
+        n: the number of beams.
+        max_range: a reading at or above it is no hit.
+        front_deg: beams within this of the heading measure the free distance ahead.
+        fit_deg: the side walls' lines are fitted to the beams between this and 90 degrees.
+    """
+
+    def __init__(
+        self,
+        angles: FloatArray | None,
+        n: int,
+        max_range: float,
+        *,
+        fov_deg: float = 180.0,
+        front_deg: float = 15.0,
+        fit_deg: float = 55.0,
+    ) -> None:
+        if angles is None:
+            angles = np.radians(np.linspace(-fov_deg / 2, fov_deg / 2, n))
+        bearings = np.asarray(angles, dtype=np.float64)
+        if bearings.shape != (n,) or n < 3 or not np.all(np.diff(bearings) > 0):
+            raise SoptaError(
+                f"ssh_anchor: the scan needs at least 3 beams with ascending bearings, got "
+                f"{bearings.shape[0] if bearings.ndim else 0} bearings for {n} readings"
+            )
+        self.n = n
+        self.bearings = bearings
+        self.cos = np.cos(bearings)
+        self.sin = np.sin(bearings)
+        self.max_range = float(max_range)
+        # the three beams nearest each perpendicular
+        self.left_beams = np.sort(np.argsort(np.abs(bearings - np.pi / 2))[:3]).astype(np.int64)
+        self.right_beams = np.sort(np.argsort(np.abs(bearings + np.pi / 2))[:3]).astype(np.int64)
+        self.front_mask = np.abs(bearings) <= np.radians(front_deg) + 1e-12
+        if not self.front_mask.any():
+            self.front_mask[int(np.argmin(np.abs(bearings)))] = True
+        fit = np.radians(fit_deg)
+        self.fit_left = (bearings >= fit) & (bearings <= np.pi / 2 + 1e-9)
+        self.fit_right = (bearings <= -fit) & (bearings >= -np.pi / 2 - 1e-9)
+        self.front_cos = np.where(self.front_mask, self.cos, np.nan)
+
+    def summary(
+        self,
+        ranges: FloatArray,
+        threshold: float,
+        min_ahead: float = 0.0,
+        *,
+        accelerate: bool = True,
+    ) -> FloatArray:
+        """The scan's summary (``FIELDS``) with ``threshold`` and ``min_ahead`` for the far
+        edges."""
+        if accelerate:
+            out = np.empty(len(FIELDS))
+            summarise(
+                ranges,
+                self.cos,
+                self.sin,
+                self.left_beams,
+                self.right_beams,
+                self.front_mask,
+                self.fit_left,
+                self.fit_right,
+                self.max_range,
+                float(threshold),
+                float(min_ahead),
+                out,
+            )
+            return out
+        return summarise_reference(ranges, self, float(threshold), float(min_ahead))
+
+
+def summarise_reference(
+    ranges: FloatArray, geometry: ScanGeometry, threshold: float, min_ahead: float = 0.0
+) -> FloatArray:
+    """Numpy reference of :func:`summarise`."""
+    r = np.asarray(ranges, dtype=np.float64)
+    g = geometry
+    x, y = r * g.cos, r * g.sin
+    hit = r < g.max_range
+    out = np.empty(len(FIELDS))
+    out[LEFT] = float(np.median(r[g.left_beams]))
+    out[RIGHT] = float(np.median(r[g.right_beams]))
+    out[FRONT] = float(np.min(x[g.front_mask]))
+    out[TILT_LEFT] = _tilt_reference(x, y, hit & g.fit_left)
+    out[TILT_RIGHT] = _tilt_reference(x, y, hit & g.fit_right)
+    for index, side in ((FAR_LEFT, y > 0), (FAR_RIGHT, y < 0)):
+        near = hit & side & (np.abs(y) <= threshold) & (x > min_ahead)
+        out[index] = float(np.min(x[near])) if near.any() else math.inf
+    out[NEAREST] = float(np.min(r))
+    return out
+
+
+def _tilt_reference(x: FloatArray, y: FloatArray, mask: np.ndarray) -> float:
+    """The heading relative to a straight wall through the masked hits, NaN if not one."""
+    if mask.sum() < 3:
+        return math.nan
+    xs, ys = x[mask], y[mask]
+    mx, my = xs.mean(), ys.mean()
+    sxx = float(np.sum((xs - mx) ** 2))
+    if sxx <= 1e-12:
+        return math.nan
+    slope = float(np.sum((xs - mx) * (ys - my))) / sxx
+    residual = ys - (my + slope * (xs - mx))
+    if float(np.max(np.abs(residual))) > _STRAIGHT_M:
+        return math.nan
+    # the wall runs along the corridor: a wall whose lateral offset falls as x grows means the
+    # robot is turned towards it, i.e. rotated by atan(-slope) relative to the wall
+    return math.atan(-slope)
+
+
+@njit(cache=True)
+def _median3(r: FloatArray, beams: np.ndarray) -> float:
+    a, b, c = r[beams[0]], r[beams[1]], r[beams[2]]
+    return max(min(a, b), min(max(a, b), c))
+
+
+@njit(cache=True)
+def _tilt(
+    r: FloatArray, cos: FloatArray, sin: FloatArray, mask: np.ndarray, max_range: float
+) -> float:
+    n = 0
+    sx = 0.0
+    sy = 0.0
+    for i in range(r.shape[0]):
+        if mask[i] and r[i] < max_range:
+            n += 1
+            sx += r[i] * cos[i]
+            sy += r[i] * sin[i]
+    if n < 3:
+        return math.nan
+    mx = sx / n
+    my = sy / n
+    sxx = 0.0
+    sxy = 0.0
+    for i in range(r.shape[0]):
+        if mask[i] and r[i] < max_range:
+            dx = r[i] * cos[i] - mx
+            sxx += dx * dx
+            sxy += dx * (r[i] * sin[i] - my)
+    if sxx <= 1e-12:
+        return math.nan
+    slope = sxy / sxx
+    worst = 0.0
+    for i in range(r.shape[0]):
+        if mask[i] and r[i] < max_range:
+            res = abs(r[i] * sin[i] - (my + slope * (r[i] * cos[i] - mx)))
+            if res > worst:
+                worst = res
+    if worst > _STRAIGHT_M:
+        return math.nan
+    return math.atan(-slope)
+
+
+@njit(cache=True)
+def summarise(
+    r: FloatArray,
+    cos: FloatArray,
+    sin: FloatArray,
+    left_beams: np.ndarray,
+    right_beams: np.ndarray,
+    front_mask: np.ndarray,
+    fit_left: np.ndarray,
+    fit_right: np.ndarray,
+    max_range: float,
+    threshold: float,
+    min_ahead: float,
+    out: FloatArray,
+) -> None:
+    """The scan's summary (``FIELDS``) into ``out``: one pass per quantity, no allocation."""
+    out[0] = _median3(r, left_beams)
+    out[1] = _median3(r, right_beams)
+    front = math.inf
+    nearest = math.inf
+    far_left = math.inf
+    far_right = math.inf
+    for i in range(r.shape[0]):
+        x = r[i] * cos[i]
+        y = r[i] * sin[i]
+        if front_mask[i] and x < front:
+            front = x
+        if r[i] < nearest:
+            nearest = r[i]
+        if r[i] < max_range and x > min_ahead and abs(y) <= threshold:
+            if y > 0.0 and x < far_left:
+                far_left = x
+            elif y < 0.0 and x < far_right:
+                far_right = x
+    out[2] = front
+    out[3] = _tilt(r, cos, sin, fit_left, max_range)
+    out[4] = _tilt(r, cos, sin, fit_right, max_range)
+    out[5] = far_left
+    out[6] = far_right
+    out[7] = nearest
