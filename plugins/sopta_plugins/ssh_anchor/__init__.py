@@ -45,19 +45,28 @@ class PathFollowingConfig(ComponentConfig):
 
     type: Literal["ssh_path"] = "ssh_path"
     step_m: float = Field(
-        0.025, gt=0.0, le=1.0, description="nominal translation of one 'ahead' (m): the robot's "
-        "own motion command, what its odometry integrates"
+        0.025,
+        gt=0.0,
+        le=1.0,
+        description="nominal translation of one 'ahead' (m): the robot's "
+        "own motion command, what its odometry integrates",
     )
     turn_deg: float = Field(
         9.0, gt=0.0, le=90.0, description="nominal turn of one 'left' or 'right' (degrees)"
     )
     open_factor: float = Field(
-        2.0, gt=1.0, le=10.0, description="a side or the way ahead is open beyond this many "
-        "times the corridor's half-width"
+        2.0,
+        gt=1.0,
+        le=10.0,
+        description="a side or the way ahead is open beyond this many "
+        "times the corridor's half-width",
     )
     gain_deg_per_m: float = Field(
-        30.0, ge=0.0, le=360.0, description="midline: heading towards the midline per metre "
-        "of lateral error (degrees per m)"
+        90.0,
+        ge=0.0,
+        le=1000.0,
+        description="midline: heading towards the midline per metre "
+        "of lateral error (degrees per m)",
     )
     max_heading_deg: float = Field(
         18.0, ge=0.0, le=80.0, description="midline: the most heading towards the midline"
@@ -65,9 +74,7 @@ class PathFollowingConfig(ComponentConfig):
     leave_steps: int = Field(
         200, ge=1, le=100_000, description="cap on steps to leave a distinctive state"
     )
-    follow_steps: int = Field(
-        400, ge=1, le=100_000, description="cap on steps of path following"
-    )
+    follow_steps: int = Field(400, ge=1, le=100_000, description="cap on steps of path following")
     climb_steps: int = Field(100, ge=1, le=100_000, description="cap on hill-climbing moves")
     accelerate: bool = Field(
         True, description="numba scan kernel (true) or the numpy reference (false)"
@@ -84,12 +91,15 @@ class TopologyPlacesConfig(ComponentConfig):
         2.0, gt=1.0, le=10.0, description="a way is open beyond this many times the nearest wall"
     )
     separation_m: float = Field(
-        1.0, gt=0.0, le=1000.0, description="places of one signature and heading nearer than "
-        "this in the odometry are one place (m)"
+        1.0,
+        gt=0.0,
+        le=1000.0,
+        description="places of one signature and heading nearer than "
+        "this in the odometry are one place (m)",
     )
     use_odometry: bool = Field(
-        True, description="tell same-looking places apart by the odometry (false: the "
-        "topology alone)"
+        True,
+        description="tell same-looking places apart by the odometry (false: the topology alone)",
     )
     fov_deg: float = Field(180.0, gt=0.0, le=360.0, description="the scan's field of view")
     pseudocount: float = Field(

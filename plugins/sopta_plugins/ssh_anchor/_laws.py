@@ -71,21 +71,22 @@ class Primitives:
 class MidlineFollowing:
     """Path following along a corridor's midline: balance the left and right clearances.
 
-    The lateral error is half the difference of the perpendicular clearances, ``e = (left -
-    right) / 2`` (positive: the midline is to the left), and the robot's heading relative to
-    the corridor is read from the side walls' lines (``tilt``). The law asks for a heading
-    towards the midline, ``gain * e`` capped at ``max_deg``, and turns by one primitive when
-    the heading is off it by more than half a turn; otherwise it drives ahead. Where a side is
-    open there is nothing to balance: it keeps the heading of the wall it has, or drives
-    straight on.
+    The robot's heading relative to the corridor (``tilt``) is read from the side walls'
+    lines, and the lateral error from the perpendicular clearances, corrected for the tilt so
+    that turning in place does not change it: ``e = (left - right) cos(tilt) / 2`` (positive:
+    the midline is to the left). The law asks for a heading towards the midline, ``gain * e``
+    capped at ``max_deg``, and turns by one primitive when the heading is off it by more than
+    ``0.55`` of a turn (a turn then lands within the band, so the law does not turn back and
+    forth in place); otherwise it drives ahead. Where a side is open there is nothing to
+    balance: it keeps the heading of the wall it has, or drives straight on.
     """
 
-    __slots__ = ("_half_turn", "_max", "gain")
+    __slots__ = ("_band", "_max", "gain")
 
     def __init__(self, gain_deg_per_m: float, max_deg: float, turn_deg: float) -> None:
         self.gain = math.radians(gain_deg_per_m)
         self._max = math.radians(max_deg)
-        self._half_turn = math.radians(turn_deg) / 2
+        self._band = 0.55 * math.radians(turn_deg)
 
     def command(self, summary: np.ndarray, open_m: float, keys: Primitives) -> int:
         """The primitive that keeps to the midline; sides beyond ``open_m`` are open (and
@@ -98,11 +99,12 @@ class MidlineFollowing:
         tilt = sum(tilts) / len(tilts)
         wanted = 0.0
         if closed:
-            wanted = max(-self._max, min(self._max, self.gain * (left - right) / 2))
+            lateral = (left - right) * math.cos(tilt) / 2
+            wanted = max(-self._max, min(self._max, self.gain * lateral))
         error = tilt - wanted
-        if error > self._half_turn:
+        if error > self._band:
             return keys.right
-        if error < -self._half_turn:
+        if error < -self._band:
             return keys.left
         return keys.ahead
 
@@ -195,7 +197,7 @@ class DistinctivenessClimb:
 
 
 class PathFollowing(ControlLaw):
-    """"Follow the path leaving in direction d": the SSH's high-level action.
+    """The SSH's high-level action, "follow the path leaving in direction d".
 
     ``run(ctx, action)`` takes the option's primitive as the direction of leaving (``ahead``,
     ``left``, ``right``, ``back``, relative to the heading at the distinctive state):
@@ -220,7 +222,7 @@ class PathFollowing(ControlLaw):
         step_m: float = 0.025,
         turn_deg: float = 9.0,
         open_factor: float = 2.0,
-        gain_deg_per_m: float = 30.0,
+        gain_deg_per_m: float = 90.0,
         max_heading_deg: float = 18.0,
         leave_steps: int = 200,
         follow_steps: int = 400,

@@ -107,7 +107,7 @@ class TopologyPlaces(PlaceModel):
             quarter, xy = -1, np.zeros(2)
         else:
             pose = np.asarray(odometry, dtype=np.float64)
-            quarter = int(round(float(pose[2]) / (math.pi / 2))) % 4
+            quarter = round(float(pose[2]) / (math.pi / 2)) % 4
             xy = pose[:2]
         same = np.flatnonzero((self.keys[:, 0] == signature) & (self.keys[:, 1] == quarter))
         if len(same):
@@ -131,7 +131,7 @@ class TopologyPlaces(PlaceModel):
                 view = int(episode.views[i + 1])
                 self.counts[place, option, view] += 1.0
                 place = self.locate(episode.observations[i + 1], _odometry(episode, i + 1))
-        return {"places_used": int(len(self.keys))}
+        return {"places_used": len(self.keys)}
 
     def reset(self, view: int, observation: FloatArray, odometry: FloatArray | None = None) -> int:
         self._place = self.locate(observation, odometry)
