@@ -264,3 +264,22 @@ def test_the_anchor_learns_the_t_maze_through_the_runner(tmp_path: Path) -> None
     with (out / "conditions/anchor/run-0/episodes.csv").open() as log:
         rows = list(csv.DictReader(log))
     assert len(rows) == 40 and all(int(row["peeks"]) == 0 for row in rows)
+
+
+def test_the_odometry_is_re_anchored_at_each_place_it_recognises() -> None:
+    world = tmaze()
+    start, junction, east_end = (
+        world.place(np.array(pose)) for pose in ([1.0, 5.0, 0.0], [5.0, 5.0, 0.0], [9.0, 5.0, 0.0])
+    )
+    model = TopologyPlaces(4, 4, world.observation_size)
+    first = model.reset(0, start, np.zeros(3))
+    at_junction = model.step(AHEAD, 0, junction, np.array([4.0, 0.0, 0.0]))
+    at_end = model.step(AHEAD, 0, east_end, np.array([8.0, 0.0, 0.0]))
+    assert len({first, at_junction, at_end}) == 3
+    # a later episode whose dead reckoning drifted 0.3 m and 0.3 rad on the way to the junction:
+    # read from the start it would put the east end 1.4 m from where it was, a new place
+    assert model.reset(0, start, np.zeros(3)) == first
+    assert model.step(AHEAD, 0, junction, np.array([4.3, 0.2, 0.3])) == at_junction
+    drifted = np.array([4.3 + 4 * math.cos(0.3), 0.2 + 4 * math.sin(0.3), 0.3])
+    assert np.hypot(*(drifted[:2] - [8.0, 0.0])) > model.separation_m
+    assert model.step(AHEAD, 0, east_end, drifted) == at_end

@@ -9,7 +9,9 @@ the option "back" senses it by turning round. Places with the same signature are
 by the odometry at the place: the robot's dead-reckoned heading, to the quarter turn, and its
 position (a place is a new one when it lies more than ``separation_m`` from every place of the
 same signature and heading). Odometry is in the frame of the episode's start, so places are
-the same in every episode that starts at the task's start.
+the same in every episode that starts at the task's start; it is re-anchored at every place
+it recognises (the hybrid SSH: a place's pose replaces the dead reckoning that led there), so
+that the drift of dead reckoning under motion noise grows over one option, not an episode.
 """
 
 from __future__ import annotations
@@ -85,6 +87,9 @@ class TopologyPlaces(PlaceModel):
         self.positions = np.zeros((0, 2))
         self.counts = np.zeros((self.max_places, self.n_options, self.n_views))
         self._place = 0
+        # the odometry at the last place, and that place's pose in the places' frame
+        self._anchor_odometry = np.zeros(3)
+        self._anchor_pose = np.zeros(3)
 
     @property
     def n_places(self) -> int:
@@ -101,14 +106,45 @@ class TopologyPlaces(PlaceModel):
 
     def locate(self, observation: FloatArray, odometry: FloatArray | None) -> int:
         """The place at ``observation`` with the robot's ``odometry`` (x, y, theta), adding
-        a place when it is a new one and there is room (else the nearest of its kind)."""
+        a place when it is a new one and there is room (else the nearest of its kind).
+
+        The odometry is re-anchored at every place (the hybrid SSH's answer to drift): it is
+        read relative to the odometry at the last place, from that place's own pose, so that
+        the error of dead reckoning grows over one option, not over the episode."""
         signature = self.signature(observation)
         if odometry is None or not self.use_odometry:
-            quarter, xy = -1, np.zeros(2)
+            return self._place_of(signature, -1, np.zeros(2))
+        reading = np.asarray(odometry, dtype=np.float64)
+        if reading.shape != (3,) or not np.all(np.isfinite(reading)):
+            raise SoptaError(f"ssh_places: odometry is (x, y, theta), finite; got {reading!r}")
+        pose = self._from_anchor(reading)
+        quarter = round(float(pose[2]) / (math.pi / 2)) % 4
+        known = len(self.keys)
+        place = self._place_of(signature, quarter, pose[:2])
+        # re-anchor at the place: from now on, odometry is read from the place's own pose
+        self._anchor_odometry = reading
+        if place < known:
+            heading = float(pose[2]) + _wrap(quarter * math.pi / 2 - float(pose[2]))
+            self._anchor_pose = np.array([*self.positions[place], heading])
         else:
-            pose = np.asarray(odometry, dtype=np.float64)
-            quarter = round(float(pose[2]) / (math.pi / 2)) % 4
-            xy = pose[:2]
+            self._anchor_pose = pose
+        return place
+
+    def _from_anchor(self, reading: FloatArray) -> FloatArray:
+        """The odometry ``reading`` in the frame of the places: its motion since the last
+        place, added to that place's pose."""
+        moved = reading - self._anchor_odometry
+        turn = float(self._anchor_pose[2] - self._anchor_odometry[2])
+        c, s = math.cos(turn), math.sin(turn)
+        return np.array(
+            [
+                self._anchor_pose[0] + c * moved[0] - s * moved[1],
+                self._anchor_pose[1] + s * moved[0] + c * moved[1],
+                self._anchor_pose[2] + moved[2],
+            ]
+        )
+
+    def _place_of(self, signature: int, quarter: int, xy: FloatArray) -> int:
         same = np.flatnonzero((self.keys[:, 0] == signature) & (self.keys[:, 1] == quarter))
         if len(same):
             distances = np.hypot(*(self.positions[same] - xy).T)
@@ -120,12 +156,19 @@ class TopologyPlaces(PlaceModel):
                 return nearest
             return int(np.argmin(np.abs(self.keys[:, 0] - signature)))  # the closest kind
         self.keys = np.vstack([self.keys, [[signature, quarter]]])
-        self.positions = np.vstack([self.positions, xy[None, :]])
+        self.positions = np.vstack([self.positions, np.asarray(xy, dtype=np.float64)[None, :]])
         return len(self.keys) - 1
+
+    def _start(self, odometry: FloatArray | None) -> None:
+        """A new episode: the odometry's frame is the start's, and so is the places'."""
+        reading = np.zeros(3) if odometry is None else np.asarray(odometry, dtype=np.float64)
+        self._anchor_odometry = reading.copy()
+        self._anchor_pose = reading.copy()
 
     def fit(self, episodes: Sequence[ViewEpisode], rng: np.random.Generator) -> dict[str, Any]:
         self.counts[:] = 0.0
         for episode in episodes:
+            self._start(_odometry(episode, 0))
             place = self.locate(episode.observations[0], _odometry(episode, 0))
             for i, option in enumerate(episode.options.tolist()):
                 view = int(episode.views[i + 1])
@@ -134,6 +177,7 @@ class TopologyPlaces(PlaceModel):
         return {"places_used": len(self.keys)}
 
     def reset(self, view: int, observation: FloatArray, odometry: FloatArray | None = None) -> int:
+        self._start(odometry)
         self._place = self.locate(observation, odometry)
         return self._place
 
@@ -202,6 +246,11 @@ class TopologyPlaces(PlaceModel):
         model.positions = np.asarray(positions, dtype=np.float64).copy()
         model.counts = np.asarray(counts, dtype=np.float64).copy()
         return model
+
+
+def _wrap(angle: float) -> float:
+    """``angle`` in (-pi, pi]."""
+    return math.pi - (math.pi - angle) % (2 * math.pi)
 
 
 def _odometry(episode: ViewEpisode, index: int) -> FloatArray | None:
