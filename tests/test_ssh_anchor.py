@@ -257,8 +257,10 @@ def test_the_anchor_learns_the_t_maze_through_the_runner(tmp_path: Path) -> None
     run_experiment(experiment, out, quiet=True)
     result = json.loads((out / "conditions/anchor/run-0/result.json").read_text())
     quality = result["place_quality"]
-    # without motion noise the options end where they ended before, to the step
-    assert quality["position_spread_m"] < 0.05 and quality["heading_spread_deg"] < 1.0
+    # with the motor noise of configs/sopta.yaml on: issue 23's place-quality targets
+    assert experiment.agent.world.motion_noise.translation > 0
+    assert quality["position_spread_m"] <= 0.5 and quality["heading_spread_deg"] <= 20.0
+    assert quality["top_next_share"] >= 0.9
     greedy = result["greedy"]
     assert greedy["reached_goal"] and greedy["decisions"] <= 4
     with (out / "conditions/anchor/run-0/episodes.csv").open() as log:

@@ -36,6 +36,7 @@ from ._scan import (
     TILT_RIGHT,
     ScanGeometry,
 )
+from ._scan import half_width as corridor_half_width
 
 __all__ = [
     "DistinctivenessClimb",
@@ -99,7 +100,7 @@ class MidlineFollowing:
         tilt = sum(tilts) / len(tilts)
         wanted = 0.0
         if closed:
-            lateral = (left - right) * math.cos(tilt) / 2
+            lateral = (left - right) * math.cos(tilt) / 2  # tilt-corrected, as half_width
             wanted = max(-self._max, min(self._max, self.gain * lateral))
         error = tilt - wanted
         if error > self._band:
@@ -185,7 +186,7 @@ class DistinctivenessClimb:
                     return  # the opening has no far edge in sight: stay where it appeared
                 off = far - travelled
             else:
-                off = summary[FRONT] - (summary[LEFT] + summary[RIGHT]) / 2
+                off = summary[FRONT] - corridor_half_width(summary)
             if abs(off) <= step:
                 return  # no move raises the measure
             action = keys.ahead if off > 0 else keys.back
@@ -222,7 +223,7 @@ class PathFollowing(ControlLaw):
         step_m: float = 0.025,
         turn_deg: float = 9.0,
         open_factor: float = 2.0,
-        gain_deg_per_m: float = 90.0,
+        gain_deg_per_m: float = 180.0,
         max_heading_deg: float = 18.0,
         leave_steps: int = 200,
         follow_steps: int = 400,
@@ -319,7 +320,7 @@ class PathFollowing(ControlLaw):
             summary = self.summary(ctx.observation, math.inf)
             open_m = topology.open_m(half_width)
             if summary[LEFT] <= open_m and summary[RIGHT] <= open_m:
-                half_width = float(summary[LEFT] + summary[RIGHT]) / 2
+                half_width = corridor_half_width(summary)
             event = topology.detect(summary, half_width)
             if event != TopologyChange.NONE:
                 sides = topology.opened(summary, half_width)

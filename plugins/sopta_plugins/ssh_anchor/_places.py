@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 
@@ -55,6 +55,9 @@ class TopologyPlaces(PlaceModel):
             alone, which aliases the dead ends of the T-maze).
         pseudocount: added to every next-view count when predicting.
     """
+
+    #: the core hands ``reset`` and ``step`` the robot's odometry
+    uses_odometry: ClassVar[bool] = True
 
     def __init__(
         self,

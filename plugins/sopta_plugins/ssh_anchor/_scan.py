@@ -8,8 +8,10 @@ scan through a handful of numbers, computed here in one pass over the beams:
 
 * ``left``, ``right``: the clearance perpendicular to the heading on either side (the median
   of the three beams nearest +90 / -90 degrees), metres;
-* ``front``: the free distance straight ahead of the robot's body (the smallest forward offset
-  ``r cos b`` of the beams within ``front_deg`` of the heading);
+* ``front``: the free distance ahead along the corridor (the smallest offset ``r cos(b +
+  tilt)`` along the corridor's axis of the beams within ``front_deg`` of the heading, with
+  ``tilt`` the mean of the two sides' tilts where the walls give one, else 0: a wall across
+  the corridor then reads its perpendicular distance however the robot is turned);
 * ``tilt_left``, ``tilt_right``: the robot's heading relative to the wall on that side (radians,
   counter-clockwise positive), from a least-squares line through the side's beams between
   ``fit_deg`` and 90 degrees, or NaN where those hits are not one straight wall (an opening);
@@ -40,6 +42,8 @@ __all__ = [
     "ScanGeometry",
     "summarise",
     "summarise_reference",
+    "half_width",
+    "tilt_of",
 ]
 
 #: the summary's entries, in order
@@ -103,7 +107,6 @@ class ScanGeometry:
         fit = np.radians(fit_deg)
         self.fit_left = (bearings >= fit) & (bearings <= np.pi / 2 + 1e-9)
         self.fit_right = (bearings <= -fit) & (bearings >= -np.pi / 2 - 1e-9)
-        self.front_cos = np.where(self.front_mask, self.cos, np.nan)
 
     def summary(
         self,
@@ -135,6 +138,19 @@ class ScanGeometry:
         return summarise_reference(ranges, self, float(threshold), float(min_ahead))
 
 
+def tilt_of(summary: FloatArray) -> float:
+    """The robot's heading relative to the corridor: the mean of the sides' tilts that are
+    known, 0 where neither wall gives one."""
+    tilts = [t for t in (summary[TILT_LEFT], summary[TILT_RIGHT]) if not math.isnan(t)]
+    return sum(tilts) / len(tilts) if tilts else 0.0
+
+
+def half_width(summary: FloatArray) -> float:
+    """Half the corridor's width between the walls on either side: the perpendicular
+    clearances, corrected for the robot's tilt."""
+    return float(summary[LEFT] + summary[RIGHT]) * math.cos(tilt_of(summary)) / 2
+
+
 def summarise_reference(
     ranges: FloatArray, geometry: ScanGeometry, threshold: float, min_ahead: float = 0.0
 ) -> FloatArray:
@@ -146,9 +162,9 @@ def summarise_reference(
     out = np.empty(len(FIELDS))
     out[LEFT] = float(np.median(r[g.left_beams]))
     out[RIGHT] = float(np.median(r[g.right_beams]))
-    out[FRONT] = float(np.min(x[g.front_mask]))
     out[TILT_LEFT] = _tilt_reference(x, y, hit & g.fit_left)
     out[TILT_RIGHT] = _tilt_reference(x, y, hit & g.fit_right)
+    out[FRONT] = float(np.min((r * np.cos(g.bearings + tilt_of(out)))[g.front_mask]))
     for index, side in ((FAR_LEFT, y > 0), (FAR_RIGHT, y < 0)):
         near = hit & side & (np.abs(y) <= threshold) & (x > min_ahead)
         out[index] = float(np.min(x[near])) if near.any() else math.inf
@@ -235,6 +251,15 @@ def summarise(
     """The scan's summary (``FIELDS``) into ``out``: one pass per quantity, no allocation."""
     out[0] = _median3(r, left_beams)
     out[1] = _median3(r, right_beams)
+    tilt_left = _tilt(r, cos, sin, fit_left, max_range)
+    tilt_right = _tilt(r, cos, sin, fit_right, max_range)
+    if math.isnan(tilt_left):
+        tilt = 0.0 if math.isnan(tilt_right) else tilt_right
+    elif math.isnan(tilt_right):
+        tilt = tilt_left
+    else:
+        tilt = (tilt_left + tilt_right) / 2
+    ct, st = math.cos(tilt), math.sin(tilt)
     front = math.inf
     nearest = math.inf
     far_left = math.inf
@@ -242,8 +267,10 @@ def summarise(
     for i in range(r.shape[0]):
         x = r[i] * cos[i]
         y = r[i] * sin[i]
-        if front_mask[i] and x < front:
-            front = x
+        if front_mask[i]:
+            along = r[i] * (cos[i] * ct - sin[i] * st)  # r cos(b + tilt)
+            if along < front:
+                front = along
         if r[i] < nearest:
             nearest = r[i]
         if r[i] < max_range and x > min_ahead and abs(y) <= threshold:
@@ -252,8 +279,8 @@ def summarise(
             elif y < 0.0 and x < far_right:
                 far_right = x
     out[2] = front
-    out[3] = _tilt(r, cos, sin, fit_left, max_range)
-    out[4] = _tilt(r, cos, sin, fit_right, max_range)
+    out[3] = tilt_left
+    out[4] = tilt_right
     out[5] = far_left
     out[6] = far_right
     out[7] = nearest
