@@ -247,7 +247,7 @@ def test_the_anchor_learns_the_t_maze_through_the_runner(tmp_path: Path) -> None
 
     overrides = [
         "runs=1",
-        "episodes=40",
+        "episodes=30",
         "runner.workers=1",
         "agent.explorer.steps=600",
         "agent.place_exploration_episodes=1",
@@ -258,14 +258,14 @@ def test_the_anchor_learns_the_t_maze_through_the_runner(tmp_path: Path) -> None
     result = json.loads((out / "conditions/anchor/run-0/result.json").read_text())
     quality = result["place_quality"]
     # with the motor noise of configs/sopta.yaml on: issue 23's place-quality targets
-    assert experiment.agent.world.motion_noise.translation > 0
+    assert experiment.conditions["anchor"].world.motion_noise.translation > 0
     assert quality["position_spread_m"] <= 0.5 and quality["heading_spread_deg"] <= 20.0
     assert quality["top_next_share"] >= 0.9
     greedy = result["greedy"]
     assert greedy["reached_goal"] and greedy["decisions"] <= 4
     with (out / "conditions/anchor/run-0/episodes.csv").open() as log:
         rows = list(csv.DictReader(log))
-    assert len(rows) == 40 and all(int(row["peeks"]) == 0 for row in rows)
+    assert len(rows) == 30 and all(int(row["peeks"]) == 0 for row in rows)
 
 
 def test_the_odometry_is_re_anchored_at_each_place_it_recognises() -> None:
