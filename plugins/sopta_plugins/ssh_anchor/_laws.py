@@ -35,6 +35,7 @@ from ._scan import (
     TILT_LEFT,
     TILT_RIGHT,
     ScanGeometry,
+    tilt_of,
 )
 from ._scan import half_width as corridor_half_width
 
@@ -212,7 +213,7 @@ class PathFollowing(ControlLaw):
     4. Follow the midline (:class:`MidlineFollowing`) until the local topology changes
        (:class:`TopologyChange`), a collision, or ``follow_steps`` steps.
     5. Hill-climb on the distinctiveness measure (:class:`DistinctivenessClimb`) to the
-       isolated point.
+       isolated point, and face along the path there (turn in place to the walls' heading).
 
     Every step goes through ``ctx.step``; the law stops as soon as the episode ends.
     """
@@ -294,8 +295,10 @@ class PathFollowing(ControlLaw):
             # stands takes a glance to either side, so that the option takes a step)
             if quarters == 0 and ctx.step(keys.left):
                 ctx.step(keys.right)
-            else:
+            elif quarters != 0:
                 self._turn(ctx, -quarters)
+            if not ctx.done:
+                self._align(ctx)  # the turns erred: face along the path again
             return
         # leave the distinctive state: until the robot has been between two walls again for
         # half a half-width (so that the opening it left is behind it, out of its side beams)
@@ -333,3 +336,20 @@ class PathFollowing(ControlLaw):
         else:
             return  # followed as far as allowed: no place in sight
         self.climber.climb(ctx, self, event, sides, half_width)
+        if not ctx.done:
+            self._align(ctx)
+
+    def _align(self, ctx: OptionContext) -> None:
+        """Face along the path at the distinctive state: turn in place while the walls beside
+        the robot say it is turned from them by more than the midline law's band (a few turns
+        at most; nothing where no side wall gives the heading)."""
+        band = 0.55 * math.radians(self.turn_deg)
+        for _ in range(4):
+            summary = self.summary(ctx.observation, math.inf)
+            if math.isnan(summary[TILT_LEFT]) and math.isnan(summary[TILT_RIGHT]):
+                return
+            tilt = tilt_of(summary)
+            if abs(tilt) <= band:
+                return
+            if not ctx.step(self.keys.right if tilt > 0 else self.keys.left):
+                return

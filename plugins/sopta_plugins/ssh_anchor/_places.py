@@ -25,7 +25,7 @@ import numpy as np
 
 from sopta import FloatArray, PlaceModel, SoptaError, ViewEpisode, load_state, save_state
 
-from ._scan import FRONT, LEFT, NEAREST, RIGHT, ScanGeometry
+from ._scan import FRONT, LEFT, NEAREST, RIGHT, TILT_LEFT, TILT_RIGHT, ScanGeometry, tilt_of
 
 __all__ = ["TopologyPlaces", "topology_signature"]
 
@@ -100,21 +100,30 @@ class TopologyPlaces(PlaceModel):
 
     def signature(self, observation: FloatArray) -> int:
         """The local topology at ``observation`` (3 bits: left, ahead, right open)."""
+        return self._view(observation)[0]
+
+    def _view(self, observation: FloatArray) -> tuple[int, float | None]:
+        """The local topology at ``observation`` and the robot's heading relative to the walls
+        beside it (None where no side wall gives one)."""
         scan = np.asarray(observation, dtype=np.float64)
         if scan.shape != (self.dim,) or not np.all(np.isfinite(scan)):
             raise SoptaError(
                 f"ssh_places: a scan of {self.dim} finite ranges, got shape {scan.shape}"
             )
-        return topology_signature(self.geometry.summary(scan, math.inf), self.open_factor)
+        summary = self.geometry.summary(scan, math.inf)
+        known = not (math.isnan(summary[TILT_LEFT]) and math.isnan(summary[TILT_RIGHT]))
+        return topology_signature(summary, self.open_factor), tilt_of(summary) if known else None
 
     def locate(self, observation: FloatArray, odometry: FloatArray | None) -> int:
         """The place at ``observation`` with the robot's ``odometry`` (x, y, theta), adding
         a place when it is a new one and there is room (else the nearest of its kind).
 
         The odometry is re-anchored at every place (the hybrid SSH's answer to drift): it is
-        read relative to the odometry at the last place, from that place's own pose, so that
-        the error of dead reckoning grows over one option, not over the episode."""
-        signature = self.signature(observation)
+        read relative to the odometry at the last place, from that place's own pose (its
+        position, and a heading read off its walls: the quarter turn plus the robot's tilt to
+        the walls beside it, where there are any), so that the error of dead reckoning grows
+        over one option, not over the episode."""
+        signature, tilt = self._view(observation)
         if odometry is None or not self.use_odometry:
             return self._place_of(signature, -1, np.zeros(2))
         reading = np.asarray(odometry, dtype=np.float64)
@@ -124,13 +133,15 @@ class TopologyPlaces(PlaceModel):
         quarter = round(float(pose[2]) / (math.pi / 2)) % 4
         known = len(self.keys)
         place = self._place_of(signature, quarter, pose[:2])
-        # re-anchor at the place: from now on, odometry is read from the place's own pose
+        # re-anchor at the place: from now on, odometry is read from the place's own pose; the
+        # walls say how the robot is turned there (the corridors of a place run at quarter
+        # turns to each other), where dead reckoning only knows the turns it commanded
         self._anchor_odometry = reading
-        if place < known:
-            heading = float(pose[2]) + _wrap(quarter * math.pi / 2 - float(pose[2]))
-            self._anchor_pose = np.array([*self.positions[place], heading])
-        else:
-            self._anchor_pose = pose
+        heading = float(pose[2])
+        if tilt is not None:
+            heading += _wrap(quarter * math.pi / 2 + tilt - heading)
+        position = self.positions[place] if place < known else pose[:2]
+        self._anchor_pose = np.array([position[0], position[1], heading])
         return place
 
     def _from_anchor(self, reading: FloatArray) -> FloatArray:

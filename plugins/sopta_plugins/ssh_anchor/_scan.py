@@ -9,12 +9,13 @@ scan through a handful of numbers, computed here in one pass over the beams:
 * ``left``, ``right``: the clearance perpendicular to the heading on either side (the median
   of the three beams nearest +90 / -90 degrees), metres;
 * ``front``: the free distance ahead along the corridor (the smallest offset ``r cos(b +
-  tilt)`` along the corridor's axis of the beams within ``front_deg`` of the heading, with
+  tilt)`` along the corridor's axis of the beams within ``front_deg`` of that axis, with
   ``tilt`` the mean of the two sides' tilts where the walls give one, else 0: a wall across
   the corridor then reads its perpendicular distance however the robot is turned);
 * ``tilt_left``, ``tilt_right``: the robot's heading relative to the wall on that side (radians,
   counter-clockwise positive), from a least-squares line through the side's beams between
-  ``fit_deg`` and 90 degrees, or NaN where those hits are not one straight wall (an opening);
+  ``fit_deg`` and 90 degrees, or NaN where those hits are not one straight wall along the
+  corridor (an opening, or a wall across the heading: tilted 40 degrees or more);
 * ``far_left``, ``far_right``: the forward offset of the nearest wall point on that side whose
   lateral offset is at most ``threshold`` and that lies more than ``min_ahead`` ahead (where
   the side wall resumes past an opening, or the wall ahead; ``min_ahead`` leaves out the
@@ -61,6 +62,9 @@ LEFT, RIGHT, FRONT, TILT_LEFT, TILT_RIGHT, FAR_LEFT, FAR_RIGHT, NEAREST = range(
 
 #: a side's wall counts as one straight line when every fitted hit lies within this (m)
 _STRAIGHT_M = 0.05
+#: ... and as a wall along the corridor when the robot is turned less than this to it (a
+#: straight wall across the heading, such as the far side of a branch, gives no tilt)
+_MAX_TILT = math.radians(40.0)
 
 
 class ScanGeometry:
@@ -71,7 +75,7 @@ class ScanGeometry:
             ``n`` beams spread evenly over ``fov_deg`` (a sensor that gives no bearings).
         n: the number of beams.
         max_range: a reading at or above it is no hit.
-        front_deg: beams within this of the heading measure the free distance ahead.
+        front_deg: beams within this of the corridor's axis measure the free distance ahead.
         fit_deg: the side walls' lines are fitted to the beams between this and 90 degrees.
     """
 
@@ -101,9 +105,9 @@ class ScanGeometry:
         # the three beams nearest each perpendicular
         self.left_beams = np.sort(np.argsort(np.abs(bearings - np.pi / 2))[:3]).astype(np.int64)
         self.right_beams = np.sort(np.argsort(np.abs(bearings + np.pi / 2))[:3]).astype(np.int64)
-        self.front_mask = np.abs(bearings) <= np.radians(front_deg) + 1e-12
-        if not self.front_mask.any():
-            self.front_mask[int(np.argmin(np.abs(bearings)))] = True
+        # the beams within this of the corridor's axis measure the free distance ahead: at
+        # least half the widest gap between beams, so that a sparse scan has one there too
+        self.front_rad = max(math.radians(front_deg), float(np.max(np.diff(bearings))) / 2 + 1e-9)
         fit = np.radians(fit_deg)
         self.fit_left = (bearings >= fit) & (bearings <= np.pi / 2 + 1e-9)
         self.fit_right = (bearings <= -fit) & (bearings >= -np.pi / 2 - 1e-9)
@@ -126,7 +130,8 @@ class ScanGeometry:
                 self.sin,
                 self.left_beams,
                 self.right_beams,
-                self.front_mask,
+                self.bearings,
+                self.front_rad,
                 self.fit_left,
                 self.fit_right,
                 self.max_range,
@@ -164,7 +169,8 @@ def summarise_reference(
     out[RIGHT] = float(np.median(r[g.right_beams]))
     out[TILT_LEFT] = _tilt_reference(x, y, hit & g.fit_left)
     out[TILT_RIGHT] = _tilt_reference(x, y, hit & g.fit_right)
-    out[FRONT] = float(np.min((r * np.cos(g.bearings + tilt_of(out)))[g.front_mask]))
+    axis = g.bearings + tilt_of(out)
+    out[FRONT] = float(np.min((r * np.cos(axis))[np.abs(axis) <= g.front_rad]))
     for index, side in ((FAR_LEFT, y > 0), (FAR_RIGHT, y < 0)):
         near = hit & side & (np.abs(y) <= threshold) & (x > min_ahead)
         out[index] = float(np.min(x[near])) if near.any() else math.inf
@@ -187,7 +193,8 @@ def _tilt_reference(x: FloatArray, y: FloatArray, mask: np.ndarray) -> float:
         return math.nan
     # the wall runs along the corridor: a wall whose lateral offset falls as x grows means the
     # robot is turned towards it, i.e. rotated by atan(-slope) relative to the wall
-    return math.atan(-slope)
+    tilt = math.atan(-slope)
+    return tilt if abs(tilt) < _MAX_TILT else math.nan
 
 
 @njit(cache=True)
@@ -230,7 +237,8 @@ def _tilt(
                 worst = res
     if worst > _STRAIGHT_M:
         return math.nan
-    return math.atan(-slope)
+    tilt = math.atan(-slope)
+    return tilt if abs(tilt) < _MAX_TILT else math.nan
 
 
 @njit(cache=True)
@@ -240,7 +248,8 @@ def summarise(
     sin: FloatArray,
     left_beams: np.ndarray,
     right_beams: np.ndarray,
-    front_mask: np.ndarray,
+    bearings: FloatArray,
+    front_rad: float,
     fit_left: np.ndarray,
     fit_right: np.ndarray,
     max_range: float,
@@ -267,7 +276,7 @@ def summarise(
     for i in range(r.shape[0]):
         x = r[i] * cos[i]
         y = r[i] * sin[i]
-        if front_mask[i]:
+        if abs(bearings[i] + tilt) <= front_rad:
             along = r[i] * (cos[i] * ct - sin[i] * st)  # r cos(b + tilt)
             if along < front:
                 front = along
