@@ -285,3 +285,34 @@ def test_the_odometry_is_re_anchored_at_each_place_it_recognises() -> None:
     drifted = np.array([4.3 + 4 * math.cos(0.3), 0.2 + 4 * math.sin(0.3), 0.3])
     assert np.hypot(*(drifted[:2] - [8.0, 0.0])) > model.separation_m
     assert model.step(AHEAD, 0, east_end, drifted) == at_end
+
+
+@pytest.mark.parametrize("heading_deg", [-27.0, -18.0, -9.0, 0.0, 9.0, 18.0, 27.0])
+def test_the_free_distance_ahead_is_read_along_the_corridor_however_the_robot_is_turned(
+    heading_deg: float,
+) -> None:
+    world = tmaze()
+    g = geometry(world)
+    # in the top corridor, its side walls: their tilt is the robot's heading, and the way
+    # ahead stays open (the beams about the corridor's axis, not the heading, measure it)
+    summary = g.summary(world.place(np.array([2.0, 5.0, math.radians(heading_deg)])), math.inf)
+    assert math.degrees(summary[FIELDS.index("tilt_left")]) == pytest.approx(heading_deg, abs=0.5)
+    assert summary[FIELDS.index("front")] > 2.0
+    # 1 m before the east dead end, the wall across the corridor reads 1 m whatever the turn
+    summary = g.summary(world.place(np.array([9.0, 5.0, math.radians(heading_deg)])), math.inf)
+    assert summary[FIELDS.index("front")] == pytest.approx(1.0, abs=0.01)
+
+
+@pytest.mark.parametrize("accelerate", [True, False])
+def test_a_wall_across_the_heading_gives_no_tilt(accelerate: bool) -> None:
+    # a scan whose left side sees only a straight wall nearly across the heading, x = 1 + 0.2 y
+    # (the far side of a branch): a straight line, but not a wall along the corridor
+    world = tmaze()
+    g = geometry(world)
+    b = g.bearings
+    ranges = np.full(len(b), 1.0)
+    left = b > 0
+    ranges[left] = np.minimum(1.0 / (np.cos(b[left]) - 0.2 * np.sin(b[left])), 8.0)
+    ranges[left & (ranges < 0)] = 8.0
+    summary = g.summary(ranges, math.inf, accelerate=accelerate)
+    assert math.isnan(summary[FIELDS.index("tilt_left")])
