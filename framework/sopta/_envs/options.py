@@ -21,15 +21,8 @@ from gymnasium import spaces
 from .._base.errors import ConfigError, SoptaError
 from .._config.models import ResolvedExperiment, load_experiment
 from .._config.registry import Registry
-from .._experiment.assembly import build_agent, learn_features, seeds_for
-from .._experiment.jobs import (
-    feature_hash,
-    feature_set_of,
-    fit_law,
-    law_key,
-    laws_to_fit,
-    recorder_for,
-)
+from .._experiment.assembly import Assembler, seeds_for
+from .._experiment.jobs import feature_hash, feature_set_of, law_key, learn_feature_set
 from .._runtime.agent import Agent, learned_laws
 from .._runtime.interfaces import FloatArray
 from .._runtime.options import OptionContext
@@ -234,25 +227,26 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
             if feature_hash(dumped) == own:
                 for law in dumped["actions"].get("laws", []):
                     shared[law_key(law)] = law
-        fitting = laws_to_fit(registry, tuple(shared.values()), config_dir, feature_seed)
-        recorder = recorder_for(fitting)
-        features, _ = learn_features(
-            agent_config, registry, config_dir, feature_seed, recorder=recorder
+        assembler = Assembler(
+            agent_config,
+            registry,
+            config_dir,
+            sources=experiment.sources.get(condition, {}),
+            origin=experiment.origin,
         )
-        agent = build_agent(agent_config, registry, features, config_dir=config_dir, seeds=seeds)
+        learned_set = learn_feature_set(assembler, tuple(shared.values()), feature_seed)
+        features = learned_set.features
+        agent = assembler.agent(features, seeds)
         learned = learned_laws(agent.options)
         if learned:
-            assert recorder is not None
             laws = agent_config.model_dump(mode="json")["actions"]["laws"]
             with tempfile.TemporaryDirectory(prefix="sopta-options-env-") as tmp:
                 saved: dict[str, Path] = {}
                 for index, law in learned:
                     key = law_key(laws[index])
                     if key not in saved:
-                        fitted = fitting[key]
-                        fit_law(fitted, key, recorder, features, feature_seed)
                         saved[key] = Path(tmp) / f"law-{key}.npz"
-                        fitted.save(saved[key])
+                        learned_set.laws[key].save(saved[key])
                     law.load(saved[key])
         return agent
 

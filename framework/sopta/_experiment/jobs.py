@@ -32,14 +32,15 @@ from .._config.models import build_models, config_hash
 from .._config.registry import Registry, get_registry
 from .._runtime.agent import explore_views, learned_laws, run_episode
 from .._runtime.experience import TransitionRecorder
-from .._runtime.interfaces import BuildContext, FeatureLearner
+from .._runtime.interfaces import BuildContext, ExplorationReport, FeatureLearner, World
 from .._runtime.options import LearnedControlLaw
-from .assembly import build_agent, build_world, learn_features, seeds_for
+from .assembly import Assembler, seeds_for
 from .preflight import verify_input_digests
 from .store import EpisodeLog, ResultsStore, file_sha256, read_json, write_json
 
 __all__ = [
     "FeatureJob",
+    "FeatureSet",
     "TaskJob",
     "feature_hash",
     "feature_job",
@@ -47,6 +48,7 @@ __all__ = [
     "fit_law",
     "law_file",
     "law_key",
+    "learn_feature_set",
     "load_features",
     "load_fitted_laws",
     "laws_to_fit",
@@ -177,7 +179,10 @@ def laws_to_fit(
     learned: dict[str, LearnedControlLaw] = {}
     for law in laws:
         model = registry.get("control_law", law["type"]).spec.config_model.model_validate(law)
-        built = registry.build("control_law", model, BuildContext(config_dir=config_dir, seed=seed))
+        ctx = BuildContext(config_dir=config_dir, seed=seed)
+        built = Assembler(None, registry, config_dir).build(
+            "control_law", model, ("agent", "actions", "laws"), ctx
+        )
         if isinstance(built, LearnedControlLaw):
             learned[law_key(law)] = built
     return learned
@@ -209,39 +214,62 @@ def feature_job(job: FeatureJob) -> dict[str, Any]:
     return _named(job, _feature_job)
 
 
+@dataclass
+class FeatureSet:
+    """A learned feature set: the features, the explorer's report, the world it walked, and
+    every control law that learns from the walk, fitted on it (by key, with its fit report)."""
+
+    features: FeatureLearner
+    report: ExplorationReport
+    world: World
+    laws: dict[str, LearnedControlLaw]
+    fits: dict[str, dict[str, Any]]
+
+
+def learn_feature_set(
+    assembler: Assembler, laws: tuple[dict[str, Any], ...], seed: int
+) -> FeatureSet:
+    """Explore and train the assembler's feature learner (seed ``seed``), recording the walk
+    for the learned control laws among ``laws`` and fitting them on it: what a feature job
+    does, and what ``sopta.envs.OptionsEnv`` does for its run."""
+    fitting = laws_to_fit(assembler.registry, laws, assembler.config_dir, seed)
+    recorder = recorder_for(fitting)
+    features, report, world = assembler.learn_features(seed, recorder=recorder)
+    fits: dict[str, dict[str, Any]] = {}
+    for key, law in fitting.items():
+        assert recorder is not None
+        fit_start = time.perf_counter()
+        fit = fit_law(law, key, recorder, features, seed)
+        fits[key] = {**fit, "fit_wall_s": time.perf_counter() - fit_start}
+    return FeatureSet(features, report, world, fitting, fits)
+
+
 def _feature_job(job: FeatureJob) -> dict[str, Any]:
     registry, agent_config = _worker_setup(job)
     store = ResultsStore(Path(job.out))
     seeds = seeds_for(job.seed, job.feature_set)
     start = time.perf_counter()
-    laws = laws_to_fit(registry, job.laws, Path(job.config_dir), seeds["features"])
-    recorder = recorder_for(laws)
-    features, report = learn_features(
-        agent_config, registry, Path(job.config_dir), seeds["features"], recorder=recorder
-    )
+    assembler = Assembler(agent_config, registry, Path(job.config_dir))
+    learned = learn_feature_set(assembler, job.laws, seeds["features"])
+    features, report = learned.features, learned.report
     if job.attempt:
         target = store.feature_attempt_file(job.feature_hash, job.feature_set, job.attempt)
     else:
         target = store.feature_file(job.feature_hash, job.feature_set)
     features.save(target)
-    fits: dict[str, Any] = {}
     companions: dict[str, str] = {}
-    for key, law in laws.items():
-        assert recorder is not None
-        fit_start = time.perf_counter()
-        fit = fit_law(law, key, recorder, features, seeds["features"])
+    for key, law in learned.laws.items():
         path = store.feature_companion_file(
             job.feature_hash, job.feature_set, law_name(key), attempt=job.attempt
         )
         law.save(path)
         companions[law_name(key)] = file_sha256(path)
-        fits[key] = {**fit, "fit_wall_s": time.perf_counter() - fit_start}
-    # the features as a map of the world's sensations, probed at random free poses (its own
-    # stream: the probe changes nothing the task runs draw)
-    world = build_world(agent_config, registry, Path(job.config_dir), seeds["features"])
-    quality = feature_quality(
-        world, features, np.random.default_rng([seeds["features"], _PROBE_STREAM])
-    )
+    # the features as a map of the world's sensations, probed at random free poses of the
+    # world the walk explored (its own stream, the world's noise reseeded from it too: the
+    # probe changes nothing the task runs draw, and the walk changes nothing the probe draws)
+    probe = np.random.default_rng([seeds["features"], _PROBE_STREAM])
+    learned.world.reset(probe)
+    quality = feature_quality(learned.world, features, probe)
     info = {
         "feature_set": job.feature_set,
         "steps": report.steps,
@@ -253,7 +281,7 @@ def _feature_job(job: FeatureJob) -> dict[str, Any]:
         "quantization_error": quality.quantization_error,
         "units_used": quality.units_used,
         "probe_samples": quality.samples,
-        "control_law_fits": fits,
+        "control_law_fits": learned.fits,
         "companions": companions,
         "wall_s": time.perf_counter() - start,
         "sha256": file_sha256(target),
@@ -277,9 +305,7 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     features = load_features(
         registry, agent_config, store.feature_file(job.feature_hash, job.feature_set)
     )
-    agent = build_agent(
-        agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
-    )
+    agent = Assembler(agent_config, registry, Path(job.config_dir)).agent(features, seeds)
     fits = _load_laws(store, job, agent.options)
     explored, places_fit = [], None
     if agent.places is not None:  # the topological level learns before the task

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Any
 
@@ -53,10 +54,14 @@ def draw_figures(store: ResultsStore, registry: Registry, out: Path | None = Non
     written.append(path)
     models = build_models(registry)
     drawn_features: set[str] = set()
+    worlds: dict[str, World] = {}  # conditions that share their world draw it built once
     for condition in conditions:
         agent_dict = meta["config"]["conditions_resolved"][condition]
         agent_config = models.agent.model_validate(agent_dict)
-        world = build_world(agent_config, registry, config_dir)
+        world_key = json.dumps(agent_dict["world"], sort_keys=True)
+        if world_key not in worlds:
+            worlds[world_key] = build_world(agent_config, registry, config_dir)
+        world = worlds[world_key]
         fhash = feature_hash(agent_dict)
         if fhash not in drawn_features and store.features_done(fhash, 0):
             drawn_features.add(fhash)
