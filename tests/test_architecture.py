@@ -324,6 +324,7 @@ PUBLIC = [
     "ViewEpisode",
     "World",
     "__version__",
+    "arrays_like",
     "atomic_write_bytes",
     "checked_input",
     "checked_samples",

@@ -11,9 +11,9 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import counting_plugin
 import pytest
 
+import counting_plugin
 import sopta
 from sopta._config.models import load_experiment
 from sopta._experiment.driver import run_experiment

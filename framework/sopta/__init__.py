@@ -23,7 +23,7 @@ import importlib
 
 from ._base.errors import ConfigError, ConfigFieldError, PluginError, SoptaError
 from ._base.inputs import checked_input, checked_samples
-from ._base.state_io import atomic_write_bytes, load_state, save_state, state_int
+from ._base.state_io import arrays_like, atomic_write_bytes, load_state, save_state, state_int
 from ._base.version import __version__
 from ._config.hookspecs import hookimpl
 from ._config.records import BenchmarkSpec, ComponentConfig, ComponentSpec, ConfigModel
@@ -104,6 +104,7 @@ __all__ = [
     "ViewEpisode",
     "World",
     "__version__",
+    "arrays_like",
     "atomic_write_bytes",
     "checked_input",
     "checked_samples",

@@ -23,6 +23,7 @@ from .version import __version__
 
 __all__ = [
     "MAX_STATE_BYTES",
+    "arrays_like",
     "atomic_write_bytes",
     "load_state",
     "save_state",
@@ -117,31 +118,16 @@ def load_state(
     state file, of another kind or name, corrupted, or asks for more than it may.
     """
     path = Path(path)
-    if not path.is_file():
-        raise SoptaError(f"{path}: no such file")
+    header = _checked_header(path, kind)
     try:
         with zipfile.ZipFile(path) as archive:
-            header = _read_header(path, archive)
             _check_members(path, archive, max_bytes)
         with np.load(path, allow_pickle=False) as data:
             arrays = {key: data[key] for key in data.files if key != _META_KEY}
     except SoptaError:
         raise
-    except (
-        OSError,
-        ValueError,
-        zipfile.BadZipFile,
-        zipfile.LargeZipFile,
-        EOFError,
-        KeyError,
-        UnicodeDecodeError,
-        NotImplementedError,
-    ) as exc:
+    except _UNREADABLE as exc:
         raise SoptaError(f"{path}: corrupted or not a sopta state file ({exc})") from None
-    if header.get("format") != _FORMAT:
-        raise SoptaError(f"{path}: not a sopta state file (format {header.get('format')!r})")
-    if header.get("kind") != kind:
-        raise SoptaError(f"{path}: holds a {header.get('kind')} state, expected a {kind}")
     if name is not None and header.get("name") != name:
         raise SoptaError(f"{path}: holds a {header.get('name')!r} {kind}, expected {name!r}")
     meta = header.get("meta", {})
@@ -157,20 +143,7 @@ def load_state(
 def state_component(path: str | Path, *, kind: str) -> str:
     """The component name a state file of ``kind`` was written by, from its metadata alone
     (the arrays are not read: the component's own loader reads them once)."""
-    path = Path(path)
-    if not path.is_file():
-        raise SoptaError(f"{path}: no such file")
-    try:
-        with zipfile.ZipFile(path) as archive:
-            header = _read_header(path, archive)
-    except SoptaError:
-        raise
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError, KeyError) as exc:
-        raise SoptaError(f"{path}: corrupted or not a sopta state file ({exc})") from None
-    if header.get("format") != _FORMAT:
-        raise SoptaError(f"{path}: not a sopta state file (format {header.get('format')!r})")
-    if header.get("kind") != kind:
-        raise SoptaError(f"{path}: holds a {header.get('kind')} state, expected a {kind}")
+    header = _checked_header(Path(path), kind)
     name = header.get("name")
     if not isinstance(name, str):
         raise SoptaError(f"{path}: metadata field 'name' is {name!r}, expected a component name")
@@ -190,6 +163,69 @@ def state_int(
     if minimum is not None and value < minimum:
         raise SoptaError(f"{path}: field {key!r} must be >= {minimum}, got {value}")
     return value
+
+
+def arrays_like(
+    path: str | Path,
+    arrays: Mapping[str, np.ndarray],
+    expected: Mapping[str, np.ndarray],
+    *,
+    who: str = "the state file",
+) -> dict[str, np.ndarray]:
+    """The arrays of a loaded state file (``load_state``'s ``arrays``) shaped like these:
+    for each name of ``expected``, that array of ``arrays`` with the expected array's shape
+    and dtype and only finite values, copied (the loaded component owns it).
+
+    A missing array, another shape or dtype, or a NaN or infinite value raises SoptaError
+    naming the file, the array and what was expected; what values mean (probabilities,
+    counts that are never negative) is left to the loader."""
+    checked: dict[str, np.ndarray] = {}
+    for name, like in expected.items():
+        array = arrays.get(name)
+        if array is None:
+            raise SoptaError(f"{path}: {who} has no {name!r} array")
+        if array.shape != like.shape or array.dtype != like.dtype:
+            raise SoptaError(
+                f"{path}: {name!r} has shape {array.shape} and dtype {array.dtype}, "
+                f"expected {like.shape} {like.dtype}"
+            )
+        if array.dtype.kind in "fc" and not np.all(np.isfinite(array)):
+            raise SoptaError(f"{path}: {name!r} holds non-finite values")
+        checked[name] = np.array(array)
+    return checked
+
+
+#: what reading a file that is not a sound zip of .npy members may raise
+_UNREADABLE = (
+    OSError,
+    ValueError,
+    zipfile.BadZipFile,
+    zipfile.LargeZipFile,
+    EOFError,
+    KeyError,
+    UnicodeDecodeError,
+    NotImplementedError,
+)
+
+
+def _checked_header(path: Path, kind: str) -> dict[str, Any]:
+    """The header of the state file ``path``, checked to be a sopta state file of ``kind``:
+    what ``load_state`` and ``state_component`` both read first, refusing the same files with
+    the same errors."""
+    if not path.is_file():
+        raise SoptaError(f"{path}: no such file")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            header = _read_header(path, archive)
+    except SoptaError:
+        raise
+    except _UNREADABLE as exc:
+        raise SoptaError(f"{path}: corrupted or not a sopta state file ({exc})") from None
+    if header.get("format") != _FORMAT:
+        raise SoptaError(f"{path}: not a sopta state file (format {header.get('format')!r})")
+    if header.get("kind") != kind:
+        raise SoptaError(f"{path}: holds a {header.get('kind')} state, expected a {kind}")
+    return header
 
 
 def _read_header(path: Path, archive: zipfile.ZipFile) -> dict[str, Any]:

@@ -24,7 +24,6 @@ from .._config.registry import Registry
 from .._experiment.assembly import Assembler, seeds_for
 from .._experiment.jobs import feature_hash, feature_set_of, law_key, learn_feature_set
 from .._runtime.agent import Agent, learned_laws
-from .._runtime.interfaces import FloatArray
 from .._runtime.options import OptionContext
 from .frames import can_draw, world_frame
 
@@ -79,7 +78,8 @@ class ActivationsObservation(StateObservation):
 
     ``Box(-d, 0, (n_features,), float32)`` where ``d`` is the diagonal of the sensor's reading
     box (no two readings are farther apart, nor is a prototype from a reading). A map that grew
-    or shrank during the task is cut or padded to ``n_features`` as the agent loop does.
+    or shrank during the task is cut or padded to ``n_features`` by the agent loop's own
+    :meth:`sopta.Agent.activations`.
     """
 
     name = "activations"
@@ -91,13 +91,7 @@ class ActivationsObservation(StateObservation):
         return spaces.Box(low=-np.float32(diagonal), high=0.0, shape=(n,), dtype=np.float32)
 
     def observe(self, agent: Agent, ctx: OptionContext) -> Any:
-        activations: FloatArray = agent.features.activations(ctx.observation)
-        n = int(agent.n_features or 0)
-        if len(activations) != n:
-            padded = np.full(n, activations.min() if len(activations) else 0.0)
-            padded[: min(n, len(activations))] = activations[:n]
-            activations = padded
-        return activations.astype(np.float32)
+        return agent.activations(ctx.observation).astype(np.float32)
 
 
 #: the observations ``OptionsEnv(observation=NAME)`` knows

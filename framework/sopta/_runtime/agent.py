@@ -89,13 +89,19 @@ class Agent:
         available = self.offered(here) if self.initiation else None
         if not getattr(self.learner, "needs_features", True):
             return State(here, _EMPTY, available)
-        activations = self.features.activations(ctx.observation)
+        return State(here, self.activations(ctx.observation), available)
+
+    def activations(self, observation: FloatArray) -> FloatArray:
+        """The features' activations of ``observation`` as ``n_features`` values: a map that
+        grew during the task is cut to them, one that shrank is padded with its lowest
+        activation (a unit that is not there is no nearer than the farthest one that is)."""
+        activations = self.features.activations(observation)
         n = int(self.n_features or 0)
         if len(activations) != n:  # the map grew or shrank during the task
             padded = np.full(n, activations.min() if len(activations) else 0.0)
             padded[: min(n, len(activations))] = activations[:n]
             activations = padded
-        return State(here, activations, available)
+        return activations
 
     def offered(self, state: int) -> NDArray[np.bool_] | None:
         """The options every initiation rule offers in ``state`` (None: all); if the rules

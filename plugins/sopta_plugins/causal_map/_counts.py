@@ -27,6 +27,7 @@ from sopta import (
     Outcomes,
     SoptaError,
     StatePoses,
+    arrays_like,
     load_state,
     save_state,
 )
@@ -192,19 +193,11 @@ class TransitionCounts(CausalMap):
         arrays, meta = load_state(path, kind="causal_map", name=_NAME)
         n_states, n_options = _sizes(meta, path)
         loaded = cls(n_states, n_options)
-        for name in cls._ARRAYS:
-            expected = getattr(loaded, name)
-            array = arrays.get(name)
-            if array is None:
-                raise SoptaError(f"{path}: {_NAME} has no {name!r} array")
-            if array.shape != expected.shape or array.dtype != expected.dtype:
-                raise SoptaError(
-                    f"{path}: {name!r} has shape {array.shape} and dtype {array.dtype}, "
-                    f"expected {expected.shape} {expected.dtype}"
-                )
-            if not np.all(np.isfinite(array)) or (array.dtype.kind == "i" and array.min() < 0):
-                raise SoptaError(f"{path}: {name!r} holds negative or non-finite values")
-            setattr(loaded, name, np.array(array))
+        expected = {name: getattr(loaded, name) for name in cls._ARRAYS}
+        for name, array in arrays_like(path, arrays, expected, who=_NAME).items():
+            if array.dtype.kind == "i" and array.size and array.min() < 0:
+                raise SoptaError(f"{path}: {name!r} holds negative values")
+            setattr(loaded, name, array)
         return loaded
 
 

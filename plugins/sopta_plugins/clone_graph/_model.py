@@ -23,7 +23,16 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from sopta import FloatArray, IntArray, PlaceModel, SoptaError, load_state, save_state, state_int
+from sopta import (
+    FloatArray,
+    IntArray,
+    PlaceModel,
+    SoptaError,
+    arrays_like,
+    load_state,
+    save_state,
+    state_int,
+)
 
 from ._kernels import Sequences, e_step, e_step_numpy, viterbi_counts, viterbi_counts_numpy
 
@@ -304,19 +313,11 @@ class CloneGraph(PlaceModel):
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise SoptaError(f"{path}: {_NAME} metadata is incomplete or invalid ({exc})") from None
-        for name, expected in (("T", model.T), ("pi", model.pi)):
-            array = arrays.get(name)
-            if array is None:
-                raise SoptaError(f"{path}: {_NAME} has no {name!r} array")
-            if array.shape != expected.shape or array.dtype != expected.dtype:
-                raise SoptaError(
-                    f"{path}: {name!r} has shape {array.shape} and dtype {array.dtype}, "
-                    f"expected {expected.shape} {expected.dtype}"
-                )
-            sums = array.sum(axis=-1)
-            if not np.all(np.isfinite(array)) or array.min() < 0 or not np.allclose(sums, 1.0):
+        expected = {"T": model.T, "pi": model.pi}
+        for name, array in arrays_like(path, arrays, expected, who=_NAME).items():
+            if array.min() < 0 or not np.allclose(array.sum(axis=-1), 1.0):
                 raise SoptaError(f"{path}: {name!r} is not a table of probabilities")
-            setattr(model, name, np.array(array))
+            setattr(model, name, array)
         return model
 
 

@@ -145,9 +145,9 @@ class HillClimbing(ControlLaw):
         threshold = self._threshold
         strict = self._strict
         accelerate = self.accelerate
-        inverse = _inverses(ctx) if self.mode == "sampled" else None
+        inverse = _every_inverse(ctx) if self.mode == "sampled" else None
         # the option's inverse primitive, never taken nor looked at (-1: none is excluded)
-        excluded = _inverses(ctx)[action] if self.forbid_inverse else -1
+        excluded = inverse_of(ctx, action, "hill_climbing") if self.forbid_inverse else -1
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
@@ -187,8 +187,9 @@ class HillClimbing(ControlLaw):
                 return
 
 
-def _inverses(ctx: OptionContext) -> tuple[int, ...]:
-    """Each primitive's inverse, from what the context tells a law of its world."""
+def _every_inverse(ctx: OptionContext) -> tuple[int, ...]:
+    """Each primitive's inverse, from what the context tells a law of its world; refused
+    unless the world gives one for every primitive (mode 'sampled' undoes each it samples)."""
     world = ctx.world
     inverse = tuple(world.inverse_action(a) for a in range(world.n_actions))
     missing = [world.action_names[a] for a, inv in enumerate(inverse) if inv is None]
@@ -199,6 +200,18 @@ def _inverses(ctx: OptionContext) -> tuple[int, ...]:
             "(World.inverse_action); use mode 'lookahead'"
         )
     return tuple(int(inv) for inv in inverse if inv is not None)
+
+
+def inverse_of(ctx: OptionContext, action: int, law: str) -> int:
+    """The primitive that undoes ``action`` (what ``forbid_inverse`` never takes); refused,
+    naming ``law``, where the world gives none."""
+    inverse = ctx.world.inverse_action(action)
+    if inverse is None:
+        raise SoptaError(
+            f"{law}: forbid_inverse needs the inverse of primitive {action} "
+            "(World.inverse_action), and the world gives none"
+        )
+    return int(inverse)
 
 
 def _sample_gradients(

@@ -25,6 +25,7 @@ from sopta import (
     save_state,
 )
 
+from ._laws import inverse_of
 from ._predictors import RidgeGradientPredictor
 
 __all__ = ["LearnedHillClimbing"]
@@ -127,7 +128,7 @@ class LearnedHillClimbing(LearnedControlLaw):
         follow_winner = self.target == "current_winner"
         unit = ctx.winner
         threshold = self.tolerance
-        excluded = _inverse_of(ctx, action) if self.forbid_inverse else -1
+        excluded = inverse_of(ctx, action, _NAME) if self.forbid_inverse else -1
         for _ in range(self.max_steps):
             if follow_winner:
                 unit = ctx.winner
@@ -159,13 +160,3 @@ class LearnedHillClimbing(LearnedControlLaw):
             if self.on_drop == "undo":
                 return
             blocked[best] = True  # retry: the next-best predicted primitive, from here
-
-
-def _inverse_of(ctx: OptionContext, action: int) -> int:
-    inverse = ctx.world.inverse_action(action)
-    if inverse is None:
-        raise SoptaError(
-            f"{_NAME}: forbid_inverse needs the inverse of primitive {action} "
-            "(World.inverse_action), and the world gives none"
-        )
-    return int(inverse)

@@ -15,7 +15,15 @@ from typing import Any
 
 import numpy as np
 
-from sopta import FloatArray, PlaceModel, SoptaError, ViewEpisode, load_state, save_state
+from sopta import (
+    FloatArray,
+    PlaceModel,
+    SoptaError,
+    ViewEpisode,
+    arrays_like,
+    load_state,
+    save_state,
+)
 
 __all__ = ["HistoryPlaces"]
 
@@ -127,13 +135,9 @@ class HistoryPlaces(PlaceModel):
             )
         except (KeyError, TypeError, ValueError) as error:
             raise SoptaError(f"{path}: history place model metadata is incomplete") from error
-        for name in ("context", "counts"):
-            expected, array = getattr(model, name), arrays.get(name)
-            if array is None or array.shape != expected.shape or array.dtype != expected.dtype:
-                raise SoptaError(f"{path}: {name!r} is missing or has the wrong shape or dtype")
-            if not np.all(np.isfinite(array)):
-                raise SoptaError(f"{path}: {name!r} holds non-finite values")
-            setattr(model, name, np.array(array))
+        expected = {"context": model.context, "counts": model.counts}
+        for name, array in arrays_like(path, arrays, expected, who=_NAME).items():
+            setattr(model, name, array)
         if model.context.max() >= model.max_contexts or model.counts.min() < 0:
             raise SoptaError(f"{path}: the history place model's tables are out of range")
         return model

@@ -106,7 +106,7 @@ class CompoundHillClimbing(ControlLaw):
         key = (id(world), action)
         if self._cache is not None and self._cache[:2] == key:
             return self._cache[2], self._cache[3]
-        inverse = _inverses(world)
+        inverse = _inverse_table(world)
         excluded = inverse[action] if self.forbid_inverse else -2  # none excluded
         primitives = tuple((a,) for a in range(world.n_actions) if a != excluded)
         if self.move_texts:
@@ -133,7 +133,7 @@ class CompoundHillClimbing(ControlLaw):
 
     def run(self, ctx: OptionContext, action: int) -> None:
         primitives, compounds = self.moves_for(ctx.world, action)
-        inverse = _inverses(ctx.world)
+        inverse = _inverse_table(ctx.world)
         if self.mode == "sampled" and min(inverse) < 0:
             names = ctx.world.action_names
             raise SoptaError(
@@ -177,8 +177,9 @@ class CompoundHillClimbing(ControlLaw):
                     return
 
 
-def _inverses(world: Any) -> tuple[int, ...]:
-    """The inverse of every primitive, -1 where the world gives none."""
+def _inverse_table(world: Any) -> tuple[int, ...]:
+    """The inverse of every primitive, -1 where the world gives none (a compound move that
+    needs one is not tried, or refused when configured)."""
     inverse = (world.inverse_action(a) for a in range(world.n_actions))
     return tuple(-1 if inv is None else int(inv) for inv in inverse)
 
