@@ -297,21 +297,41 @@ def compare_cli(dirs: Sequence[Path], *, as_json: bool = False) -> int:
         console.print(poi_table)
     for grid in grids:
         console.print(_grid_table(grid))
-    for row in rows:
-        if row.get("warning"):
-            console.print(f"warning: {escape(row['condition'])}: {escape(row['warning'])}")
-    for pair in pairs:
-        if pair.get("warning"):
-            console.print(
-                f"warning: P({escape(pair['a'])} > {escape(pair['b'])}): {escape(pair['warning'])}"
-            )
+    for line in _reliability_warnings(rows, pairs):
+        console.print(escape(line))
     return 0
+
+
+def _reliability_warnings(rows: list[dict[str, Any]], pairs: list[dict[str, Any]]) -> list[str]:
+    """The intervals that rest on too few independent units, said once each for the
+    conditions and for the pairs, with how many (``--json`` names each)."""
+    from .._analysis.stats import MIN_UNITS
+
+    lines = []
+    weak = [row["condition"] for row in rows if row.get("warning")]
+    if weak:
+        shown = ", ".join(weak[:3]) + (", ..." if len(weak) > 3 else "")
+        lines.append(
+            f"warning: the 95% intervals of {len(weak)} of {len(rows)} rows rest on fewer than "
+            f"{MIN_UNITS} independent units (runs or feature sets): they are not reliable "
+            f"({shown}; --json names each)"
+        )
+    weak_pairs = [pair for pair in pairs if pair.get("warning")]
+    if weak_pairs:
+        lines.append(
+            f"warning: {len(weak_pairs)} of {len(pairs)} probability-of-improvement intervals "
+            f"rest on fewer than {MIN_UNITS} independent units on one side: they are not "
+            "reliable (--json names each)"
+        )
+    return lines
 
 
 def grid_tables(dirs: Sequence[Path]) -> list[dict[str, Any]]:
     """The grid of each experiment run with ``sweep:`` (docs/configs.md, "Grids"): its keys,
-    and one row per grid condition with its base condition, its value of each key (absent:
-    the key does not apply to it) and its final return and greedy statistics."""
+    and one row per grid condition that ran with its base condition, its value of each key
+    (absent: the key does not apply to it) and its final return and greedy statistics; the
+    grid conditions that did not run (``sopta run --conditions`` chose others) under
+    ``not_run``."""
     grids = []
     for directory in dirs:
         summary = read_json(directory / "summary.json")
@@ -319,10 +339,12 @@ def grid_tables(dirs: Sequence[Path]) -> list[dict[str, Any]]:
         if not isinstance(grid, dict):
             continue
         rows = []
+        not_run = []
         for name, point in grid["conditions"].items():
             cond = summary["conditions"].get(name)
-            if cond is None:
-                raise SoptaError(f"{directory}/summary.json: grid condition {name!r} has no result")
+            if cond is None:  # left out by `sopta run --conditions`: compare what ran
+                not_run.append(name)
+                continue
             rows.append(
                 {
                     "condition": name,
@@ -333,7 +355,15 @@ def grid_tables(dirs: Sequence[Path]) -> list[dict[str, Any]]:
                     "greedy_reached_goal": cond["greedy"]["reached_goal"],
                 }
             )
-        grids.append({"experiment": summary["experiment"], "keys": grid["keys"], "rows": rows})
+        if rows:
+            grids.append(
+                {
+                    "experiment": summary["experiment"],
+                    "keys": grid["keys"],
+                    "rows": rows,
+                    "not_run": not_run,
+                }
+            )
     return grids
 
 
@@ -342,7 +372,9 @@ def _grid_table(grid: dict[str, Any]) -> Any:
     from rich.markup import escape
     from rich.table import Table
 
-    table = Table(title=f"grid of {grid['experiment']}: final return per grid condition")
+    ran = len(grid["rows"])
+    of = f" ({ran} of {ran + len(grid['not_run'])} ran)" if grid.get("not_run") else ""
+    table = Table(title=f"grid of {grid['experiment']}: final return per grid condition{of}")
     crossed = any(row["base"] is not None for row in grid["rows"])
     keys = [key.removeprefix("agent.") for key in grid["keys"]]
     table.add_column("grid condition", no_wrap=True)
