@@ -35,12 +35,32 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / experiment.name
     # without a terminal the progress is a line per finished job (not the live display)
     quiet = args.quiet
-    summary = run_experiment(
-        experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite
-    )
+    try:
+        summary = run_experiment(
+            experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite
+        )
+    except KeyboardInterrupt as exc:
+        if Path(out).is_dir():  # what finished is kept: say how to finish the rest
+            exc.resume_hint = _resume_command(args, out)  # type: ignore[attr-defined]
+        raise
     print(format_summary(summary))
     print(f"results in {out} (summary.json, figures/)")
     return 0
+
+
+def _resume_command(args: argparse.Namespace, out: Path) -> str:
+    """The command that finishes an interrupted ``sopta run``: the same config, overrides and
+    conditions, into the same directory, with ``--resume``."""
+    import shlex
+
+    words = ["sopta", "run", str(args.config), *args.overrides]
+    if args.runner:
+        words += ["--runner", args.runner]
+    if args.workers is not None:
+        words += ["--workers", str(args.workers)]
+    if getattr(args, "conditions", None):
+        words += ["--conditions", args.conditions]
+    return shlex.join([*words, "--out", str(out), "--resume"])
 
 
 def runner_overrides(runner: str | None, overrides: list[str]) -> list[str]:

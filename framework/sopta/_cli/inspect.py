@@ -41,6 +41,8 @@ def inspect_store(
                 problem = store.run_problem(condition, run) or "not run yet"
                 incomplete.append({"run": run, "problem": problem})
         out["conditions"][condition] = {
+            # what the causal map's executions are: options, or one-step primitive actions
+            "actions": config["conditions_resolved"][condition]["actions"]["type"],
             "runs": runs,
             "incomplete": incomplete,
             "pooled": _pool(runs),
@@ -199,8 +201,15 @@ def format_inspection(report: dict[str, Any]) -> str:
             f"{pooled['greedy_episodes']}; failed ones ending in a self-loop: "
             f"{loops['self_loops']}, in a longer cycle: {loops['longer_cycles']}"
         )
+        # under primitive actions each execution is one step, which mostly leaves the winner
+        # where it was: the share means something else than an option's self-loop
+        executed = (
+            "options"
+            if condition.get("actions", "options") == "options"
+            else "primitive actions (one step each)"
+        )
         lines.append(
-            f"  options: self-loops {_pct(pooled['self_loop_share'])} of executions, most "
+            f"  {executed}: self-loops {_pct(pooled['self_loop_share'])} of executions, most "
             f"frequent outcome {_pct(pooled['top_outcome_share'])}; where a state is reached: "
             f"median spread {_num(pooled['position_std_median'], '.2f')} m, "
             f"{_num(pooled['heading_std_median_deg'], '.0f')} deg"

@@ -124,14 +124,23 @@ def _parser() -> argparse.ArgumentParser:
         description=_filled(
             "Load each config file (extends:, overrides) and build every component "
             "once -- world and map, explorer, feature learner, control laws, learner, causal map "
-            "-- so that a config that validates starts without a configuration error. Each "
-            "error names the file, line and dotted key; nothing is written."
+            "-- so that a config that validates starts without a configuration error. Every "
+            "error of a file is reported, each naming the file, line and dotted key; nothing "
+            "is written. KEY=VALUE overrides apply to every file, as on sopta run's command "
+            "line (or with --set)."
         ),
         epilog="examples:\n  sopta validate configs/paper.yaml configs/sopta.yaml\n"
+        "  sopta validate configs/paper.yaml agent.learner.type=qnet runs=2\n"
         "  sopta validate configs/paper.yaml --set agent.learner.type=qnet",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    validate.add_argument("files", nargs="+", type=Path, help="experiment config files")
+    validate.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        metavar="FILE_OR_KEY=VALUE",
+        help="experiment config files, then any dotted overrides (as sopta run takes them)",
+    )
     validate.add_argument(
         "--set",
         dest="overrides",
@@ -257,7 +266,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         signum = int(getattr(exc, "signum", signal.SIGINT))  # Terminated: SIGTERM, SIGHUP
         by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
-        print(f"sopta: interrupted{by}", file=sys.stderr)
+        hint = getattr(exc, "resume_hint", None)
+        resume = f"; what finished is kept, and `{hint}` finishes the run" if hint else ""
+        print(f"sopta: interrupted{by}{resume}", file=sys.stderr)
         return 128 + signum  # as if killed by the signal: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
     except OSError as exc:
         # the file system refused (read-only, full, permissions, a file where a directory
@@ -279,7 +290,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _dispatch(args: argparse.Namespace) -> int:
     command = args.command
     if command == "validate":
-        return _validate(args.files, args.overrides)
+        # `sopta validate cfg.yaml agent.world.start=...`: the overrides of `sopta run`
+        files = [p for p in args.files if p.exists() or "=" not in str(p)]
+        given = [str(p) for p in args.files if not p.exists() and "=" in str(p)]
+        if not files:
+            raise SoptaError("validate: no config file given (only overrides)")
+        return _validate(files, [*given, *args.overrides])
     if command == "schema":
         from .._config.models import build_models
         from .._config.registry import get_registry

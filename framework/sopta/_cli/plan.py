@@ -99,6 +99,9 @@ def plan_run(
         "steps": ctx.episode_steps,
         "stuck": stuck,
         "destinations": list(planner.plan.destinations),
+        "destinations_are": _destinations_are(
+            causal_map, planner.plan.destinations, centre, radius
+        ),
         # what the plan expected from the start state: None unless the plan converged and
         # reaches the goal from there with probability 1 (the map may know no way, or a way
         # with a risk of a dead end, whose cost is a penalty and not a number of steps)
@@ -127,6 +130,21 @@ def _moved_goal(
         )
     centre, radius = region
     return np.asarray(centre, dtype=np.float64), float(radius)
+
+
+def _destinations_are(
+    causal_map: Any, destinations: tuple[int, ...], centre: np.ndarray, radius: float
+) -> str:
+    """What the plan's destinations are: the states whose mean position is at the goal, the
+    state nearest it (no state and no recorded path reaches it), or none (no state is at the
+    goal, but recorded paths pass it: those transitions end the plan there)."""
+    if not destinations:
+        return "none: recorded paths pass the goal"
+    for state in destinations:
+        poses = causal_map.state_poses(state)
+        if poses is not None and np.hypot(*(poses.mean_position - centre)) <= radius:
+            return "at the goal"
+    return "the nearest state"
 
 
 def _finite(value: float) -> float | None:

@@ -116,6 +116,9 @@ class Assembler:
         cache: with a dict, a section built before with the same context is handed back
             instead of built again (the preflight's: each distinct section is checked once,
             however many conditions share it); None (a run): every call builds.
+        errors: with a list, a component that refuses its section is recorded there and
+            :meth:`build` gives None, so that the rest is still checked (the preflight reports
+            every error of a file); None: the error is raised.
     """
 
     def __init__(
@@ -127,6 +130,7 @@ class Assembler:
         sources: SourceMap | None = None,
         origin: str = "",
         cache: dict[tuple[Any, ...], Any] | None = None,
+        errors: list[AssemblyError] | None = None,
     ) -> None:
         self.config = agent_config
         self.registry = registry
@@ -134,6 +138,7 @@ class Assembler:
         self.sources: SourceMap = sources or {}
         self.origin = origin
         self.cache = cache
+        self.errors = errors
 
     # -- one construction --------------------------------------------------------------------
     def build(
@@ -146,6 +151,17 @@ class Assembler:
     ) -> Any:
         """``registry.build(kind, section, ctx)`` with its errors located at ``path``; with
         ``interface``, a factory that builds something else is refused too."""
+        try:
+            return self._build(kind, section, path, ctx, interface)
+        except AssemblyError as exc:
+            if self.errors is None:
+                raise
+            self.errors.append(exc)
+            return None
+
+    def _build(
+        self, kind: str, section: Any, path: KeyPath, ctx: BuildContext, interface: type | None
+    ) -> Any:
         key = None
         if self.cache is not None:
             key = (kind, section.model_dump_json(), repr(ctx))

@@ -128,8 +128,10 @@ class _Checker:
             values.add(node.model_dump_json() if isinstance(node, BaseModel) else repr(node))
         return len(values) <= 1
 
-    def check(self, name: str, agent: Any) -> None:
+    def check(self, name: str, agent: Any) -> list[str]:
+        """Every error of condition ``name``, located (none: it assembles)."""
         experiment = self.experiment
+        errors: list[AssemblyError] = []
         assembler = Assembler(
             agent,
             experiment.registry,
@@ -137,32 +139,38 @@ class _Checker:
             sources=experiment.sources.get(name, {}),
             origin=experiment.origin,
             cache=self.built,
+            errors=errors,
         )
-        try:
-            world = assembler.world()
+        world = assembler.world()
+        if world is not None:  # everything else is sized by the world
             assembler.explorer(world)
             features = assembler.feature_learner(world)
-            # the learner (and the causal map, the place model) at the largest size the
-            # features can reach: the run builds them again at the learned size
-            largest = int(getattr(features, "max_units", 0) or 0) or None
-            assembler.agent(
-                features,
-                seeds_for(int(experiment.config.seed), 0),
-                world=world,
-                n_features=largest,
-                n_states=largest,
-            )
-        except AssemblyError as exc:
-            if len(experiment.conditions) > 1 and not self._shared(exc.path):
-                raise ConfigError(f"{exc} (in condition {name!r})") from None
-            raise
+            if features is not None:
+                # the learner (and the causal map, the place model) at the largest size the
+                # features can reach: the run builds them again at the learned size
+                largest = int(getattr(features, "max_units", 0) or 0) or None
+                assembler.agent(
+                    features,
+                    seeds_for(int(experiment.config.seed), 0),
+                    world=world,
+                    n_features=largest,
+                    n_states=largest,
+                )
+        several = len(experiment.conditions) > 1
+        return [
+            f"{exc} (in condition {name!r})" if several and not self._shared(exc.path) else str(exc)
+            for exc in errors
+        ]
 
 
 def check_experiment(experiment: ResolvedExperiment) -> None:
     """Assemble each condition's world, explorer, feature learner, control laws and options,
-    place model, learner and causal map; raise a ConfigError (file:line: dotted.path: detail)
-    for the first that refuses its config."""
+    place model, learner and causal map; raise a ConfigError with a line (file:line:
+    dotted.path: detail) for every section that refuses its config."""
     checker = _Checker(experiment)
+    errors: list[str] = []
     for name, agent in experiment.conditions.items():
-        checker.check(name, agent)
+        errors.extend(e for e in checker.check(name, agent) if e not in errors)
+    if errors:
+        raise ConfigError("\n".join(errors))
     input_digests(experiment)  # every input file is readable

@@ -304,7 +304,7 @@ class LaserMazeWorld(sopta.World):
         g = self.geometry
         problem = g.pose_problem(x, y, self.config.robot_radius)
         if problem is not None:
-            raise sopta.SoptaError(f"laser_maze: the goal ({x:g}, {y:g}) {problem} ({g.source})")
+            raise sopta.SoptaError(f"laser_maze: the goal {problem} ({g.source})")
         start = (float(self.start_pose[0]), float(self.start_pose[1]))
         if not g.same_part(start, (x, y)):
             raise sopta.SoptaError(
