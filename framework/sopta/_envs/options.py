@@ -10,6 +10,7 @@ in primitive steps. Any Gymnasium learner then learns over sopta's features and 
 from __future__ import annotations
 
 import tempfile
+import warnings
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any
@@ -179,7 +180,10 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         #: the run's seeds, as ``sopta run`` draws them (``features``, ``world``, ``learner``,
         #: ``evaluation``)
         self.seeds = seeds = seeds_for(base_seed, run)
-        self.agent = self._assemble(experiment, self.condition, base_seed, run, seeds)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            self.agent = self._assemble(experiment, self.condition, base_seed, run, seeds)
+        _warn_about_config(caught, experiment, self.condition)
         self.observation_kind = _observation(observation, where)
         self.metadata = {
             **type(self).metadata,
@@ -312,6 +316,22 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         if self.render_mode != "rgb_array":
             return None
         return world_frame(self.agent.world)
+
+
+def _warn_about_config(
+    caught: list[warnings.WarningMessage], experiment: ResolvedExperiment, condition: str
+) -> None:
+    """Warnings raised while the env learned its features and built its agent (low
+    exploration coverage, say) are about the config: shown at the config's ``agent`` line,
+    not at a line of sopta or of a plugin (the command line does the same)."""
+    where = experiment.sources.get(condition, {}).get(("agent",)) or ""
+    file, _, line = where.rpartition(":")
+    if not file or not line.isdigit():
+        file, line = str(experiment.path or experiment.origin or "<config>"), "1"
+    for warning in caught:
+        warnings.warn_explicit(
+            warning.message, warning.category, filename=file, lineno=int(line), module="sopta"
+        )
 
 
 def _observation(observation: str | StateObservation, where: str) -> StateObservation:

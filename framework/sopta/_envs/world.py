@@ -14,7 +14,7 @@ from gymnasium.vector import SyncVectorEnv
 from pydantic import ValidationError
 
 from .._base.errors import ConfigError, ConfigFieldError, SoptaError
-from .._config.registry import Registry, get_registry
+from .._config.registry import Registry, did_you_mean, get_registry
 from .._runtime.interfaces import BuildContext, Sensor, World
 from .frames import can_draw, world_frame
 
@@ -41,9 +41,8 @@ def build_world_component(
     try:
         model = component.spec.config_model.model_validate({"type": world, **config})
     except ValidationError as exc:
-        problems = "; ".join(
-            f"{'.'.join(str(p) for p in err['loc'])}: {err['msg']}" for err in exc.errors()
-        )
+        fields = [f for f in component.spec.config_model.model_fields if f != "type"]
+        problems = "; ".join(_problem(err, fields) for err in exc.errors())
         raise ConfigError(f"{label}: invalid arguments: {problems}") from None
     context = BuildContext(config_dir=config_dir or Path.cwd(), seed=0)
     try:
@@ -53,6 +52,16 @@ def build_world_component(
     if not isinstance(built, World):
         raise SoptaError(f"{label}: world {world!r} did not build a sopta.World")
     return built
+
+
+def _problem(error: Any, fields: list[str]) -> str:
+    """One argument's problem; a misspelt one gets the nearest field ("did you mean 'map'?")
+    or the fields there are, as the command line's errors do."""
+    name = ".".join(str(p) for p in error["loc"])
+    if error["type"] != "extra_forbidden":
+        return f"{name}: {error['msg']}"
+    guess = did_you_mean(name, fields)
+    return f"{name}: no such argument; {guess or ''}(arguments: {', '.join(fields)})"
 
 
 class WorldEnv(gymnasium.Env[np.ndarray, np.int64]):
