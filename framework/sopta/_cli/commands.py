@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -14,6 +15,7 @@ from .._base.errors import SoptaError
 from .._base.warnings import point_warnings_at
 from .._config.models import ResolvedExperiment, load_experiment
 from .._config.registry import Registry, get_registry
+from .._experiment.budgets import budget_line
 from .._experiment.driver import run_experiment
 from .._experiment.results_figures import draw_figures
 from .._experiment.store import ResultsStore, read_json
@@ -35,6 +37,8 @@ def run_experiment_cli(args: argparse.Namespace) -> int:
     out = args.out or Path("runs") / experiment.name
     # without a terminal the progress is a line per finished job (not the live display)
     quiet = args.quiet
+    if not quiet:
+        print(budget_line(experiment), file=sys.stderr)
     try:
         summary = run_experiment(
             experiment, out, resume=args.resume, quiet=quiet, overwrite=args.overwrite

@@ -344,7 +344,10 @@ def _validate(files: Sequence[Path], overrides: Sequence[str]) -> int:
     from .._experiment.preflight import check_experiment
 
     failures = 0
+    from .._base.warnings import point_warnings_at
+
     for path in files:
+        point_warnings_at(str(path))
         try:
             experiment = load_experiment(path, overrides)
             check_experiment(experiment)

@@ -25,6 +25,7 @@ from .._base.version import __version__
 from .._config.models import ResolvedExperiment, config_hash, dump_yaml
 from .._config.registry import Registry
 from .._runtime.interfaces import BuildContext, Runner
+from .budgets import warn_unreached_sizes
 from .jobs import (
     FeatureJob,
     TaskJob,
@@ -245,9 +246,12 @@ def _run_locked(
 
     jobs_total = len(feature_jobs) + len(task_jobs)
 
+    learned: dict[str, list[dict[str, Any]]] = {}
+
     def features_done(index: int, report: dict[str, Any]) -> None:
         job = feature_jobs[index]
         store.commit_features(job.feature_hash, job.feature_set, job.attempt, report)
+        learned.setdefault(job.feature_hash, []).append(report)
         checkpoint_wall()
         monitor.finished(f"feature set {job.feature_set} learned ({job.feature_hash})", jobs_total)
 
@@ -262,6 +266,8 @@ def _run_locked(
         if feature_jobs:
             monitor.phase(f"learning {len(feature_jobs)} feature set(s)")
             runner.map(feature_job, feature_jobs, features_done)
+            sharing = {job.feature_hash: job.conditions for job in feature_jobs}
+            warn_unreached_sizes(learned, sharing)
         monitor.phase(
             f"{total_runs - len(task_jobs)}/{total_runs} runs already complete" if resuming else ""
         )

@@ -278,6 +278,7 @@ def _feature_job(job: FeatureJob) -> dict[str, Any]:
         "coverage": report.coverage,
         "warnings": list(report.warnings),
         "units": features.n_units,
+        "max_units": features.max_units,
         "quantization_error": quality.quantization_error,
         "units_used": quality.units_used,
         "probe_samples": quality.samples,

@@ -31,6 +31,7 @@ from .._base.errors import ConfigError, SoptaError
 from .._config.models import ResolvedExperiment
 from .._config.records import ComponentConfig
 from .assembly import Assembler, AssemblyError, dotted, seeds_for
+from .budgets import check_budgets
 from .store import file_sha256
 
 __all__ = ["check_experiment", "input_digests", "verify_input_digests"]
@@ -174,3 +175,4 @@ def check_experiment(experiment: ResolvedExperiment) -> None:
     if errors:
         raise ConfigError("\n".join(errors))
     input_digests(experiment)  # every input file is readable
+    check_budgets(experiment)
