@@ -70,18 +70,14 @@ def test_compare_of_a_grid_run_with_some_conditions_compares_what_ran(tmp_path: 
 
 
 def _summary(directory: Path, finals: list[float]) -> Path:
-    """A results directory's summary.json as the summary writes it (what compare reads)."""
-    directory.mkdir()
-    mean = float(np.mean(finals))
-    entry = {
-        "runs": len(finals),
-        "final_return": {"mean": mean, "se": 1.0, "ci95": [mean - 1, mean + 1]},
-        "final_returns": finals,
-        "final_goal_share": 0.0,
-        "greedy": {"reached_goal": None, "decisions_to_goal": None, "steps_to_goal": None},
-        "warning": "the 95% interval rests on 2 independent runs (fewer than 5): not reliable",
-    }
-    summary = {"experiment": directory.name, "wall_s": 1.0, "conditions": {"options": entry}}
+    """test_cli's summary.json, with the warning the summary gives an interval on few runs."""
+    from test_cli import _summary as written
+
+    written(directory, directory.name, finals)
+    summary = json.loads((directory / "summary.json").read_text())
+    summary["conditions"]["options"]["warning"] = (
+        "the 95% interval rests on 2 independent runs (fewer than 5): it is not reliable"
+    )
     (directory / "summary.json").write_text(json.dumps(summary))
     return directory
 

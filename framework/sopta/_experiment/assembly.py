@@ -276,29 +276,26 @@ class Assembler:
         options = self.options(world)
         n_features = features.n_units if n_features is None else n_features
         max_states = features.max_units if n_states is None else n_states
-        places = None
-        if getattr(config, "places", None) is not None:
-            view_ctx = BuildContext(
+
+        def sized(seed: int, n_states: int) -> BuildContext:
+            return BuildContext(
                 config_dir=self.config_dir,
-                seed=seeds["places"],
+                seed=seed,
                 observation_size=world.observation_size,
                 n_actions=len(options),
-                n_states=max_states,
+                n_states=n_states,
                 n_features=n_features,
             )
+
+        places = None
+        if getattr(config, "places", None) is not None:
+            view_ctx = sized(seeds["places"], max_states)
             places = self.build(
                 "place_model", config.places, ("agent", "places"), view_ctx, PlaceModel
             )
         # the learner's states are the places where there is a topological level
         learner_states = places.n_places if places is not None else max_states
-        ctx = BuildContext(
-            config_dir=self.config_dir,
-            seed=seeds["learner"],
-            observation_size=world.observation_size,
-            n_actions=len(options),
-            n_states=learner_states,
-            n_features=n_features,
-        )
+        ctx = sized(seeds["learner"], learner_states)
         learner = self.build("learner", config.learner, ("agent", "learner"), ctx)
         causal_map = None
         if getattr(config, "causal_map", None) is not None:
