@@ -333,15 +333,21 @@ def _reliability_warnings(rows: list[dict[str, Any]], pairs: list[dict[str, Any]
 
     lines = []
     weak = [row["condition"] for row in rows if row.get("warning")]
-    if weak:
+    weak_pairs = [pair for pair in pairs if pair.get("warning")]
+    if len(weak) == 1:  # one is said as it is
+        row = next(row for row in rows if row.get("warning"))
+        lines.append(f"warning: {row['condition']}: {row['warning']}")
+    elif weak:
         shown = ", ".join(weak[:3]) + (", ..." if len(weak) > 3 else "")
         lines.append(
             f"warning: the 95% intervals of {len(weak)} of {len(rows)} rows rest on fewer than "
             f"{MIN_UNITS} independent units (runs or feature sets): they are not reliable "
             f"({shown}; --json names each)"
         )
-    weak_pairs = [pair for pair in pairs if pair.get("warning")]
-    if weak_pairs:
+    if len(weak_pairs) == 1:
+        pair = weak_pairs[0]
+        lines.append(f"warning: P({pair['a']} > {pair['b']}): {pair['warning']}")
+    elif weak_pairs:
         lines.append(
             f"warning: {len(weak_pairs)} of {len(pairs)} probability-of-improvement intervals "
             f"rest on fewer than {MIN_UNITS} independent units on one side: they are not "
