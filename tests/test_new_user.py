@@ -239,7 +239,7 @@ def test_sopta_validate_takes_overrides_as_sopta_run_does() -> None:
 # -- Ctrl-C ----------------------------------------------------------------------------------
 def test_an_interrupted_run_names_the_command_that_finishes_it(tmp_path: Path) -> None:
     out = tmp_path / "out"
-    args = [*FAST[:-1], "agent.explorer.steps=20000", "runner.workers=1"]
+    args = [*FAST[:-1], "agent.explorer.steps=40000", "runner.workers=1"]
     process = subprocess.Popen(
         [SOPTA, "run", str(PAPER), *args, "--conditions", "primitive", "--out", str(out)],
         stdout=subprocess.PIPE,
@@ -253,6 +253,9 @@ def test_an_interrupted_run_names_the_command_that_finishes_it(tmp_path: Path) -
             if list(out.glob("features/*/set-0.json")) or process.poll() is not None:
                 break
             time.sleep(0.05)
+        # into the next feature set's walk (a Ctrl-C inside pydantic's model building, as the
+        # job starts, is turned into a SchemaError by pydantic-core: not what is tested here)
+        time.sleep(1.0)
         process.send_signal(signal.SIGINT)
         _, err = process.communicate(timeout=120)
     finally:
