@@ -99,3 +99,28 @@ def test_the_sweep_snippets_are_the_shipped_grid() -> None:
     inline = re.search(r"`sweep: (\{.*?\})`", readme)
     assert inline is not None
     assert yaml.safe_load(inline.group(1)) == _shipped_sweep()
+
+
+RUN_WITH_CONDITIONS = re.compile(
+    r"sopta run ((?:configs/)?[\w/.-]+\.yaml)[^`|\n]*?--conditions ([\w,-]+)"
+)
+#: placeholders the docs write for a condition a table row names
+PLACEHOLDERS = {"ROW", "C", "NAME", "A", "B", "a", "b"}
+
+
+def test_the_conditions_a_doc_command_runs_are_its_configs() -> None:
+    """``sopta run CONFIG ... --conditions A,B`` in the docs names conditions CONFIG has."""
+    wrong, checked = [], 0
+    for doc in [d for d in DOCS if d not in GENERATED]:
+        for number, line in enumerate(doc.read_text(encoding="utf-8").splitlines()):
+            for config_name, names in RUN_WITH_CONDITIONS.findall(line):
+                config = REPO / config_name
+                if not config.is_file() or "sweep=" in line:
+                    continue
+                checked += 1
+                known = _produced(config)[1]
+                for name in names.split(","):
+                    if name not in known and name not in PLACEHOLDERS:
+                        wrong.append(f"{doc.name}:{number + 1}: {name} ({config_name})")
+    assert checked >= 10  # the docs' commands were found
+    assert not wrong, "\n".join(wrong)
