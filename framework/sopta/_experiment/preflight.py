@@ -8,11 +8,13 @@ inside a wall, a self-intersecting boundary in a map file) is reported as
 
     config-file:line: agent.world.start: detail
 
-before a results directory is touched, instead of as a traceback from a worker. The place model, the
-learner and the causal map are built too, at the largest size the features can reach (the feature
-learner's ``max_units`` states and features; the run builds them again at the learned size),
-so that a setting only they can judge (``qnet``'s ``device: cuda`` on a machine without CUDA)
-is refused by ``sopta validate``, not after exploration.
+before a results directory is touched, instead of as a traceback from a worker; every section
+that refuses is reported, one line each. Each distinct section is built once, however many
+conditions share it. The place model, the learner and the causal map are built too, at the
+largest size the features can reach (the feature learner's ``max_units`` states and
+features; the run builds them again at the learned size), so that a setting only they can
+judge (``qnet``'s ``device: cuda`` on a machine without CUDA) is refused by ``sopta
+validate``, not after exploration. The budgets are checked last (``budgets``).
 
 :func:`input_digests` hashes every file a config refers to (``ComponentConfig.input_files``):
 the digests are part of the experiment's identity, so a results directory refuses to resume
