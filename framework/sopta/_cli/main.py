@@ -124,14 +124,23 @@ def _parser() -> argparse.ArgumentParser:
         description=_filled(
             "Load each config file (extends:, overrides) and build every component "
             "once -- world and map, explorer, feature learner, control laws, learner, causal map "
-            "-- so that a config that validates starts without a configuration error. Each "
-            "error names the file, line and dotted key; nothing is written."
+            "-- so that a config that validates starts without a configuration error. Every "
+            "error of a file is reported, each naming the file, line and dotted key; nothing "
+            "is written. KEY=VALUE overrides apply to every file, as on sopta run's command "
+            "line (or with --set)."
         ),
         epilog="examples:\n  sopta validate configs/paper.yaml configs/sopta.yaml\n"
+        "  sopta validate configs/paper.yaml agent.learner.type=qnet runs=2\n"
         "  sopta validate configs/paper.yaml --set agent.learner.type=qnet",
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    validate.add_argument("files", nargs="+", type=Path, help="experiment config files")
+    validate.add_argument(
+        "files",
+        nargs="+",
+        type=Path,
+        metavar="FILE_OR_KEY=VALUE",
+        help="experiment config files, then any dotted overrides (as sopta run takes them)",
+    )
     validate.add_argument(
         "--set",
         dest="overrides",
@@ -218,6 +227,36 @@ def _parser() -> argparse.ArgumentParser:
     causal.add_argument("--condition", help="which condition (default: all with options)")
     causal.add_argument("--out", type=Path, help="the picture's PNG (one condition)")
     causal.add_argument("--json", action="store_true", help="print JSON")
+
+    replay = sub.add_parser(
+        "replay",
+        help="animate an episode a run kept (evaluation.keep_trajectories) on the world's map",
+        description=_filled(
+            "Animate one episode of one run from what the run recorded: the kept trajectory "
+            "(evaluation.keep_trajectories: [greedy, K, ...] in the config) and the world's "
+            "map. Each frame shows the robot, its laser beams, the option in force and the "
+            "state it ended in, the steps and the return so far. docs/tracking.md."
+        ),
+        epilog="examples:\n  sopta replay runs/sopta --out greedy.gif\n"
+        "  sopta replay runs/sopta --condition options --run 2 --episode 0 --out first.mp4",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    replay.add_argument("dir", type=Path, help="a results directory written by sopta run")
+    replay.add_argument(
+        "--out", type=Path, required=True, help="FILE.gif, FILE.mp4 (needs ffmpeg) or FILE.png"
+    )
+    replay.add_argument("--run", type=int, default=0, help="which run (default 0)")
+    replay.add_argument("--condition", help="which condition (default: the first)")
+    replay.add_argument(
+        "--episode", default="greedy", help="'greedy' (default) or a training episode's number"
+    )
+    replay.add_argument("--fps", type=int, default=10, help="frames per second (default 10)")
+    replay.add_argument(
+        "--max-frames", type=int, default=120, help="at most this many frames (default 120)"
+    )
+    replay.add_argument(
+        "--frame", type=int, help="with --out FILE.png: the step drawn (default: last)"
+    )
     return parser
 
 
@@ -257,7 +296,9 @@ def main(argv: Sequence[str] | None = None) -> int:
 
         signum = int(getattr(exc, "signum", signal.SIGINT))  # Terminated: SIGTERM, SIGHUP
         by = "" if signum == signal.SIGINT else f" by {signal.Signals(signum).name}"
-        print(f"sopta: interrupted{by}", file=sys.stderr)
+        hint = getattr(exc, "resume_hint", None)
+        resume = f"; what finished is kept, and `{hint}` finishes the run" if hint else ""
+        print(f"sopta: interrupted{by}{resume}", file=sys.stderr)
         return 128 + signum  # as if killed by the signal: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP
     except OSError as exc:
         # the file system refused (read-only, full, permissions, a file where a directory
@@ -279,7 +320,12 @@ def main(argv: Sequence[str] | None = None) -> int:
 def _dispatch(args: argparse.Namespace) -> int:
     command = args.command
     if command == "validate":
-        return _validate(args.files, args.overrides)
+        # `sopta validate cfg.yaml agent.world.start=...`: the overrides of `sopta run`
+        files = [p for p in args.files if p.exists() or "=" not in str(p)]
+        given = [str(p) for p in args.files if not p.exists() and "=" in str(p)]
+        if not files:
+            raise SoptaError("validate: no config file given (only overrides)")
+        return _validate(files, [*given, *args.overrides])
     if command == "schema":
         from .._config.models import build_models
         from .._config.registry import get_registry
@@ -309,6 +355,19 @@ def _dispatch(args: argparse.Namespace) -> int:
         return map_cli(
             args.dir, run=args.run, condition=args.condition, out=args.out, as_json=args.json
         )
+    if command == "replay":
+        from .replay import replay_cli
+
+        return replay_cli(
+            args.dir,
+            args.out,
+            run=args.run,
+            condition=args.condition,
+            episode=args.episode,
+            fps=args.fps,
+            max_frames=args.max_frames,
+            frame=args.frame,
+        )
     if command == "inspect":
         from .inspect import inspect_cli
 
@@ -326,12 +385,17 @@ def _validate(files: Sequence[Path], overrides: Sequence[str]) -> int:
     size): a config that validates starts without a configuration error."""
     from .._config.models import load_experiment
     from .._experiment.preflight import check_experiment
+    from .._experiment.tracking import build_trackers
 
     failures = 0
+    from .._base.warnings import point_warnings_at
+
     for path in files:
+        point_warnings_at(str(path))
         try:
             experiment = load_experiment(path, overrides)
             check_experiment(experiment)
+            build_trackers(experiment)  # a tracker whose package is missing, say
         except SoptaError as exc:
             failures += 1
             print(f"{exc}", file=sys.stderr)

@@ -10,6 +10,7 @@ in primitive steps. Any Gymnasium learner then learns over sopta's features and 
 from __future__ import annotations
 
 import tempfile
+import warnings
 from abc import ABC, abstractmethod
 from pathlib import Path
 from typing import Any
@@ -21,17 +22,9 @@ from gymnasium import spaces
 from .._base.errors import ConfigError, SoptaError
 from .._config.models import ResolvedExperiment, load_experiment
 from .._config.registry import Registry
-from .._experiment.assembly import build_agent, learn_features, seeds_for
-from .._experiment.jobs import (
-    feature_hash,
-    feature_set_of,
-    fit_law,
-    law_key,
-    laws_to_fit,
-    recorder_for,
-)
+from .._experiment.assembly import Assembler, seeds_for
+from .._experiment.jobs import feature_hash, feature_set_of, law_key, learn_feature_set
 from .._runtime.agent import Agent, learned_laws
-from .._runtime.interfaces import FloatArray
 from .._runtime.options import OptionContext
 from .frames import can_draw, world_frame
 
@@ -86,7 +79,8 @@ class ActivationsObservation(StateObservation):
 
     ``Box(-d, 0, (n_features,), float32)`` where ``d`` is the diagonal of the sensor's reading
     box (no two readings are farther apart, nor is a prototype from a reading). A map that grew
-    or shrank during the task is cut or padded to ``n_features`` as the agent loop does.
+    or shrank during the task is cut or padded to ``n_features`` by the agent loop's own
+    :meth:`sopta.Agent.activations`.
     """
 
     name = "activations"
@@ -98,13 +92,7 @@ class ActivationsObservation(StateObservation):
         return spaces.Box(low=-np.float32(diagonal), high=0.0, shape=(n,), dtype=np.float32)
 
     def observe(self, agent: Agent, ctx: OptionContext) -> Any:
-        activations: FloatArray = agent.features.activations(ctx.observation)
-        n = int(agent.n_features or 0)
-        if len(activations) != n:
-            padded = np.full(n, activations.min() if len(activations) else 0.0)
-            padded[: min(n, len(activations))] = activations[:n]
-            activations = padded
-        return activations.astype(np.float32)
+        return agent.activations(ctx.observation).astype(np.float32)
 
 
 #: the observations ``OptionsEnv(observation=NAME)`` knows
@@ -192,7 +180,10 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         #: the run's seeds, as ``sopta run`` draws them (``features``, ``world``, ``learner``,
         #: ``evaluation``)
         self.seeds = seeds = seeds_for(base_seed, run)
-        self.agent = self._assemble(experiment, self.condition, base_seed, run, seeds)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            self.agent = self._assemble(experiment, self.condition, base_seed, run, seeds)
+        _warn_about_config(caught, experiment, self.condition)
         self.observation_kind = _observation(observation, where)
         self.metadata = {
             **type(self).metadata,
@@ -234,25 +225,26 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
             if feature_hash(dumped) == own:
                 for law in dumped["actions"].get("laws", []):
                     shared[law_key(law)] = law
-        fitting = laws_to_fit(registry, tuple(shared.values()), config_dir, feature_seed)
-        recorder = recorder_for(fitting)
-        features, _ = learn_features(
-            agent_config, registry, config_dir, feature_seed, recorder=recorder
+        assembler = Assembler(
+            agent_config,
+            registry,
+            config_dir,
+            sources=experiment.sources.get(condition, {}),
+            origin=experiment.origin,
         )
-        agent = build_agent(agent_config, registry, features, config_dir=config_dir, seeds=seeds)
+        learned_set = learn_feature_set(assembler, tuple(shared.values()), feature_seed)
+        features = learned_set.features
+        agent = assembler.agent(features, seeds)
         learned = learned_laws(agent.options)
         if learned:
-            assert recorder is not None
             laws = agent_config.model_dump(mode="json")["actions"]["laws"]
             with tempfile.TemporaryDirectory(prefix="sopta-options-env-") as tmp:
                 saved: dict[str, Path] = {}
                 for index, law in learned:
                     key = law_key(laws[index])
                     if key not in saved:
-                        fitted = fitting[key]
-                        fit_law(fitted, key, recorder, features, feature_seed)
                         saved[key] = Path(tmp) / f"law-{key}.npz"
-                        fitted.save(saved[key])
+                        learned_set.laws[key].save(saved[key])
                     law.load(saved[key])
         return agent
 
@@ -324,6 +316,22 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         if self.render_mode != "rgb_array":
             return None
         return world_frame(self.agent.world)
+
+
+def _warn_about_config(
+    caught: list[warnings.WarningMessage], experiment: ResolvedExperiment, condition: str
+) -> None:
+    """Warnings raised while the env learned its features and built its agent (low
+    exploration coverage, say) are about the config: shown at the config's ``agent`` line,
+    not at a line of sopta or of a plugin (the command line does the same)."""
+    where = experiment.sources.get(condition, {}).get(("agent",)) or ""
+    file, _, line = where.rpartition(":")
+    if not file or not line.isdigit():
+        file, line = str(experiment.path or experiment.origin or "<config>"), "1"
+    for warning in caught:
+        warnings.warn_explicit(
+            warning.message, warning.category, filename=file, lineno=int(line), module="sopta"
+        )
 
 
 def _observation(observation: str | StateObservation, where: str) -> StateObservation:

@@ -16,11 +16,14 @@ Layout of DIR::
         policy.*                 the learner's final state
         greedy.json              the greedy evaluation episode, with its trajectory
         causal_map.npz           every option executed while learning (``sopta inspect``)
+        trajectory-*.npz         the episodes ``evaluation.keep_trajectories`` keeps, step by
+                                 step (``sopta replay``)
         result.json              written last: the run's numbers, the row count of
                                  episodes.csv and the sha256 of every file of the run
     conditions/<name>/.run-<r>.<attempt>/   a run being written (never read as a result)
     summary.json                 written at the end (atomically)
     figures/*.png
+    tracking/                    the trackers' own files (TensorBoard, MLflow); no result
 
 Integrity rules:
 
@@ -452,7 +455,7 @@ class ResultsStore:
         run wrote, so that the next run into the directory starts as if it were empty."""
         for name in ("experiment.json", "config.yaml", "progress.json", "summary.json"):
             (self.root / name).unlink(missing_ok=True)
-        for name in ("features", "conditions", "figures"):
+        for name in ("features", "conditions", "figures", "tracking"):
             shutil.rmtree(self.root / name, ignore_errors=True)
         self.clean_leftovers()
         if created_root and not self._entries():
@@ -764,7 +767,7 @@ def _check_same_experiment(root: Path, existing: dict[str, Any], meta: dict[str,
 
 #: config keys that change no result: a resume never refuses over them (and they are not part
 #: of the config hash)
-NOT_IDENTITY = ("runner", "description")
+NOT_IDENTITY = ("runner", "description", "tracking")
 
 
 def config_changes(old: dict[str, Any], new: dict[str, Any]) -> list[str]:

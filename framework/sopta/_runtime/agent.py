@@ -90,13 +90,19 @@ class Agent:
         available = self.offered(here) if self.initiation else None
         if not getattr(self.learner, "needs_features", True):
             return State(here, _EMPTY, available)
-        activations = self.features.activations(ctx.observation)
+        return State(here, self.activations(ctx.observation), available)
+
+    def activations(self, observation: FloatArray) -> FloatArray:
+        """The features' activations of ``observation`` as ``n_features`` values: a map that
+        grew during the task is cut to them, one that shrank is padded with its lowest
+        activation (a unit that is not there is no nearer than the farthest one that is)."""
+        activations = self.features.activations(observation)
         n = int(self.n_features or 0)
         if len(activations) != n:  # the map grew or shrank during the task
             padded = np.full(n, activations.min() if len(activations) else 0.0)
             padded[: min(n, len(activations))] = activations[:n]
             activations = padded
-        return State(here, activations, available)
+        return activations
 
     def offered(self, state: int) -> NDArray[np.bool_] | None:
         """The options every initiation rule offers in ``state`` (None: all); if the rules
@@ -143,10 +149,24 @@ class EpisodeRecord:
     winners: list[int] | None = field(default=None, repr=False)
     #: the episode at the causal level (``run_episode(..., views=True)``), without sensations
     views: ViewEpisode | None = field(default=None, repr=False)
+    #: with ``record=True``: each step's reward, the sensation at each pose of the trajectory,
+    #: and each option's primitive steps (what ``sopta replay`` animates)
+    rewards: list[float] | None = field(default=None, repr=False)
+    observations: list[FloatArray] | None = field(default=None, repr=False)
+    option_steps: list[int] | None = field(default=None, repr=False)
 
     def row(self) -> dict[str, Any]:
         data = asdict(self)
-        for key in ("trajectory", "option_starts", "option_names", "winners", "views"):
+        for key in (
+            "trajectory",
+            "option_starts",
+            "option_names",
+            "winners",
+            "views",
+            "rewards",
+            "observations",
+            "option_steps",
+        ):
             data.pop(key)
         return data
 
@@ -241,6 +261,7 @@ def run_episode(
     starts: list[list[float]] | None = [] if record else None
     chosen: list[str] | None = [] if record else None
     winners: list[int] | None = [ctx.winner] if record else None
+    option_steps: list[int] | None = [] if record else None
     # a place model is scored on the sensations too (the paper's state needs none)
     seen = _ViewRecorder(ctx, sensations=agent.places is not None) if views else None
     places = agent.places
@@ -262,6 +283,8 @@ def run_episode(
         if ctx.steps == 0:
             raise SoptaError(f"option {options[action].name!r} ended without taking a step")
         decisions += 1
+        if option_steps is not None:
+            option_steps.append(ctx.steps)
         # the winner unless a place model says where the robot is (no call per step then)
         before, here = here, ctx.winner if places is None else agent.locate(ctx, action)
         if buffer is not None:
@@ -298,6 +321,9 @@ def run_episode(
         option_names=chosen,
         winners=winners,
         views=seen.episode() if seen is not None else None,
+        rewards=ctx.step_rewards,
+        observations=ctx.observations,
+        option_steps=option_steps,
     )
 
 

@@ -101,6 +101,8 @@ class OptionContext:
         terminated, truncated: the episode has ended (goal / step cap).
         collided: the last step collided.
         trajectory: list of poses after every step when recording, else None.
+        step_rewards, observations: when recording, each step's reward and the sensation
+            after it (the first observation is the episode's start), else None.
     """
 
     __slots__ = (
@@ -114,9 +116,11 @@ class OptionContext:
         "features",
         "gamma",
         "observation",
+        "observations",
         "peeks",
         "reward",
         "start_winner",
+        "step_rewards",
         "steps",
         "terminated",
         "train_features",
@@ -158,6 +162,8 @@ class OptionContext:
         self.truncated = False
         self.collided = False
         self.trajectory: list[FloatArray] | None = [world.pose] if record else None
+        self.step_rewards: list[float] | None = [] if record else None
+        self.observations: list[FloatArray] | None = [np.array(observation)] if record else None
 
     @property
     def done(self) -> bool:
@@ -191,9 +197,15 @@ class OptionContext:
         self.collisions += result.collided
         self.terminated = result.terminated
         self.truncated = result.truncated
-        if self.trajectory is not None:
+        if self.trajectory is not None:  # recording: one test per step, none more
             self.trajectory.append(self._world.pose)
+            self._record_step(result.reward, observation)
         return not (result.terminated or result.truncated)
+
+    def _record_step(self, reward: float, observation: FloatArray) -> None:
+        if self.step_rewards is not None and self.observations is not None:
+            self.step_rewards.append(float(reward))
+            self.observations.append(np.array(observation))
 
     @property
     def odometry(self) -> FloatArray:
