@@ -241,6 +241,7 @@ def test_the_place_model_refuses_a_scan_of_the_wrong_length() -> None:
 
 # -- a small real run --------------------------------------------------------------------------
 @pytest.mark.filterwarnings("ignore:random_walk. exploration covered")
+@pytest.mark.filterwarnings("ignore:features of anchor. the feature learner grew")
 def test_the_anchor_learns_the_t_maze_through_the_runner(tmp_path: Path) -> None:
     from sopta._config.models import load_experiment
     from sopta._experiment.driver import run_experiment
@@ -248,6 +249,7 @@ def test_the_anchor_learns_the_t_maze_through_the_runner(tmp_path: Path) -> None
     overrides = [
         "runs=1",
         "episodes=30",
+        "evaluation.final_window=10",
         "runner.workers=1",
         "agent.explorer.steps=600",
         "agent.place_exploration_episodes=1",
