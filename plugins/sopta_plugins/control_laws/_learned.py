@@ -168,4 +168,3 @@ class LearnedHillClimbing(LearnedControlLaw):
         from ._compiled import compiled_learned_hill_climbing
 
         return compiled_learned_hill_climbing(self, setting)
-
