@@ -252,6 +252,17 @@ def build_models(registry: Registry) -> ConfigModels:
                 "model is fitted on (only with places)",
             ),
         ),
+        places_refit_every=(
+            Optional[int],  # noqa: UP045
+            Field(
+                None,
+                ge=1,
+                le=100_000,
+                description="every this many task episodes the place model refits on the "
+                "exploration and the task's own episodes so far (PlaceModel.refit); null: "
+                "never (only with places)",
+            ),
+        ),
         train_features_during_task=(
             bool,
             Field(False, description="keep training the feature learner during the task"),

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 
 from .._analysis.diagnostics import feature_quality
-from .._analysis.places import place_quality
+from .._analysis.places import place_quality, split_held_out
 from .._base.errors import SoptaError
 from .._config.models import build_models, config_hash
 from .._config.registry import Registry, get_registry
@@ -294,7 +294,9 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
             "wall_s": time.perf_counter() - fit_start,
         }
     with_views = agent_config.actions.type == "options"
-    views = []
+    views: list[Any] = []
+    refits: list[dict[str, Any]] = []
+    refit_every = agent_config.places_refit_every if agent.places is not None else None
     attempt = job.attempt or "direct"
     run_dir = store.begin_run(job.condition, job.run, attempt)
     rng = np.random.default_rng(seeds["world"])
@@ -308,6 +310,8 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
                 views.append(record.views)
             returns.append(record.ret)
             log.append(record.row())
+            if refit_every and (episode + 1) % refit_every == 0 and episode + 1 < job.episodes:
+                refits.append(_refit_places(agent, explored, views, seeds["places"], episode + 1))
             curve.after(episode + 1, agent)
     files["episodes.csv"] = log.sha256
     greedy: dict[str, Any] | None = None
@@ -358,6 +362,8 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
             places=agent.places,
             explored=explored,
         )
+    if places_fit is not None and refits:
+        places_fit["refits"] = refits
     window = returns[-job.final_window :]
     result = {
         "condition": job.condition,
@@ -378,6 +384,22 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     if not job.attempt:
         store.commit_run(job.condition, job.run, attempt, result)
     return result
+
+
+def _refit_places(
+    agent: Any, explored: list[Any], views: list[Any], seed: int, episodes: int
+) -> dict[str, Any]:
+    """The place model refits after ``episodes`` task episodes, on the exploration and the
+    task episodes the place-quality measure does not hold out (its own stream per refit)."""
+    start = time.perf_counter()
+    task, _ = split_held_out(views)
+    report = agent.places.refit(explored, task, np.random.default_rng([seed, episodes]))
+    return {
+        "episode": episodes,
+        "report": report,
+        "task_episodes": len(task),
+        "wall_s": time.perf_counter() - start,
+    }
 
 
 #: the stream of the greedy episodes after the first (a list of three seeds: no greedy-curve

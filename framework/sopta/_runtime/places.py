@@ -101,6 +101,19 @@ class PlaceModel(ABC):
         """Learn from recorded episodes; returns a JSON-able report. Default: learns nothing."""
         return {}
 
+    def refit(
+        self,
+        explored: Sequence[ViewEpisode],
+        task: Sequence[ViewEpisode],
+        rng: np.random.Generator,
+    ) -> dict[str, Any] | None:
+        """Learn again, from the exploration and the task's own episodes so far (``task``:
+        the training episodes the place-quality measure does not hold out). The core calls it
+        every ``agent.places_refit_every`` task episodes; a model keeps the place indices it
+        can (the learner's values stay with them). Returns a JSON-able report, or None: the
+        default refits nothing."""
+        return None
+
     @abstractmethod
     def reset(self, view: int, observation: FloatArray) -> int:
         """A new episode starts at ``view``: the place there."""
