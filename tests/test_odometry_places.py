@@ -60,10 +60,10 @@ def test_two_basins_of_one_view_become_two_places_that_predict_their_own_next_vi
     found = sorted(centres[:, 1].tolist())
     assert found == pytest.approx([0.0, 4.0], abs=0.15)  # the two basins, 4 m apart
     model.reset(0, np.zeros(0), np.zeros(3))
-    west = model.step(0, 1, np.zeros(0), WEST + [0.2, -0.1, 0.0])
+    west = model.step(0, 1, np.zeros(0), WEST + np.array([0.2, -0.1, 0.0]))
     assert model.predict_views(0)[2] > 0.95
     model.reset(0, np.zeros(0), np.zeros(3))
-    east = model.step(1, 1, np.zeros(0), EAST + [-0.1, 0.2, 0.0])
+    east = model.step(1, 1, np.zeros(0), EAST + np.array([-0.1, 0.2, 0.0]))
     assert model.predict_views(0)[3] > 0.95
     assert west != east and west // model.max_basins == east // model.max_basins == 1
     # the winner's counts cannot tell the two apart: log(2) per execution from view 1 is lost
@@ -95,12 +95,12 @@ def test_a_basin_too_far_does_not_re_anchor_and_gain_zero_never_does() -> None:
     model = OdometryPlaces(4, 2, radius=1.0, min_count=3, anchor_radius=0.2)
     model.fit(_two_basins(20, jitter=0.0), np.random.default_rng(0))
     model.reset(0, np.zeros(0), np.zeros(3))
-    model.step(0, 1, np.zeros(0), WEST + [0.5, 0.0, 0.0])
+    model.step(0, 1, np.zeros(0), WEST + np.array([0.5, 0.0, 0.0]))
     assert model.offset == pytest.approx(np.zeros(3))
     never = OdometryPlaces(4, 2, radius=1.0, min_count=3, anchor_gain=0.0)
     never.fit(_two_basins(20, jitter=0.0), np.random.default_rng(0))
     never.reset(0, np.zeros(0), np.zeros(3))
-    never.step(0, 1, np.zeros(0), WEST + [0.1, 0.0, 0.0])
+    never.step(0, 1, np.zeros(0), WEST + np.array([0.1, 0.0, 0.0]))
     assert never.offset == pytest.approx(np.zeros(3)) and never.anchorings == 0
 
 

@@ -7,6 +7,9 @@ name: places
 # simulator's lookahead (peek) and an exploration with restarts (teleports); configs/sopta.yaml
 # itself now uses neither (docs/places.md, "No privileges")
 agent:
+  # measured before configs/sopta.yaml's learner saw odometry places (issue 23): the winner
+  places: null
+  places_refit_every: null
   explorer: {restart_every: 500}
   actions:
     laws:

@@ -23,24 +23,34 @@ class OdometryPlacesConfig(ComponentConfig):
 
     type: Literal["odometry"] = Field("odometry", description="component type")
     radius: float = Field(
-        1.0, gt=0, le=100, description="metres: a pose farther from every basin of its view "
-        "starts a new basin (DP-means)"
+        1.0,
+        gt=0,
+        le=100,
+        description="metres: a pose farther from every basin of its view "
+        "starts a new basin (DP-means)",
     )
     heading_scale: float = Field(
-        0.5, ge=0, le=100, description="metres per radian of heading difference in the pose "
-        "distance"
+        0.5,
+        ge=0,
+        le=100,
+        description="metres per radian of heading difference in the pose distance",
     )
     max_basins: int = Field(4, ge=1, le=64, description="places per view at most")
     min_count: int = Field(
         5, ge=1, le=100_000, description="a basin of fewer poses joins its nearest neighbour"
     )
     anchor_radius: float = Field(
-        0.75, ge=0, le=100, description="metres: a recognised basin this near re-anchors the "
-        "odometry"
+        0.75,
+        ge=0,
+        le=100,
+        description="metres: a recognised basin this near re-anchors the odometry",
     )
     anchor_gain: float = Field(
-        1.0, ge=0, le=1, description="how far a re-anchoring moves the corrected pose to the "
-        "basin's centre (0: never re-anchor)"
+        1.0,
+        ge=0,
+        le=1,
+        description="how far a re-anchoring moves the corrected pose to the "
+        "basin's centre (0: never re-anchor)",
     )
     fit_iterations: int = Field(3, ge=1, le=100, description="rounds of (filter, cluster) per fit")
     pseudocount: float = Field(

@@ -219,8 +219,8 @@ class OdometryPlaces(PlaceModel):
                 if slot_of[i] < 0 and old[j] not in slot_of:
                     slot_of[i] = old[j]
         free = [s for s in range(self.max_basins) if s not in slot_of]
-        for i in np.flatnonzero(slot_of < 0):
-            slot_of[i] = free.pop(0)
+        for unmatched in np.flatnonzero(slot_of < 0).tolist():
+            slot_of[unmatched] = free.pop(0)
         self.active[view] = False
         self.active[view, slot_of] = True
         self.centres[view, slot_of] = centres
