@@ -10,6 +10,8 @@
 # motion commands and its odometry, on a motor with error. Hill climbing predicts its gradients from the sensation (learned on the
 # exploration walk) instead of peeking at the simulator's lookahead, and the exploration is one
 # plain walk from the start instead of restarts that teleport the robot to random poses.
+# The learner's state is a place of views and odometry (docs/places.md, "Places from views and
+# odometry": chosen on seed 100, reported on seed 1 with 6 runs; seed 0 not yet measured).
 extends: paper.yaml
 name: sopta
 description: >-
@@ -24,6 +26,13 @@ agent:
     motion_noise: {translation: 0.03, rotation: 0.05}
   explorer:
     restart_every: null     # no teleports: one walk of 50,000 steps from the start pose
+  # the learner's state is a place, not the raw winner (issue 23; docs/places.md, "Places from
+  # views and odometry"): a view together with the basin of the robot's odometry where options
+  # that ended in that view ended (up to 8 basins of 0.5 m per view, the odometry not
+  # re-anchored: at this motor error it drifts less than a basin is wide), fitted on 100
+  # random-option episodes and refitted every 50 task episodes on the task's own executions
+  places: {type: odometry, max_basins: 8, radius: 0.5, anchor_gain: 0.0}
+  places_refit_every: 50
   actions:
     type: options
     laws:
@@ -43,3 +52,6 @@ agent:
     gamma: 0.999            # a discount per primitive step: time costs something
     alpha_decay: 0.995      # alpha 0.3 -> 0.05 over the first ~360 episodes: the values settle
     alpha_min: 0.05
+conditions:
+  primitive:
+    agent.places: null      # primitive actions: no distinctive states, no places
