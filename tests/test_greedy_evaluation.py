@@ -160,6 +160,36 @@ def test_the_interval_is_students_t_over_runs_clipped_to_zero_and_one() -> None:
     assert near_one["goal_share"]["ci95"][0] < 0.875
 
 
+def test_with_feature_sets_the_interval_is_over_the_sets_not_the_runs() -> None:
+    # feature_sets: 3 of 6 runs: runs 0-1 share set 0, 2-3 set 1, 4-5 set 2; the runs that
+    # share a set are not independent, so the interval is t over the 3 set means (2 df)
+    def record(reached: list[bool]) -> dict:  # type: ignore[type-arg]
+        episodes = [{"reached_goal": r, "decisions": 5, "steps": 9, "ret": 0.0} for r in reached]
+        return {
+            "episodes": 10,
+            "peeks": 0.0,
+            "final_return": float(len(episodes)),
+            "final_goal_share": 0.0,
+            "greedy_curve": None,
+            "greedy": episodes[0],
+            "greedy_episodes": {"starts": "random", "episodes": episodes},
+        }
+
+    two, three = [True, True, False, False], [True, True, True, False]
+    records = [record(r) for r in (two, two, three, three, two, three)]
+    pooled = _aggregate(records, clusters=3)["greedy"]["goal_share"]
+    set_means = [0.5, 0.75, 0.625]
+    half = stats.t.ppf(0.975, 2) * np.std(set_means, ddof=1) / math.sqrt(3)
+    centre = float(np.mean(set_means))
+    assert pooled["mean"] == pytest.approx(centre)
+    assert pooled["ci95"] == pytest.approx([centre - half, centre + half])  # inside [0, 1]
+    assert (pooled["interval_over"], pooled["independent_units"]) == ("feature sets", 3)
+    # wider than the interval that treats the 6 runs as independent
+    naive = _aggregate(records)["greedy"]["goal_share"]
+    assert naive["interval_over"] == "runs"
+    assert pooled["ci95"][0] < naive["ci95"][0]
+
+
 @pytest.mark.parametrize(
     ("override", "fragment"),
     [

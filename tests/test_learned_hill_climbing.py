@@ -296,6 +296,69 @@ def test_learned_hill_climbing_never_peeks_and_climbs_to_the_prototype() -> None
         HillClimbing().run(context(world, features, 5.0), AHEAD)
 
 
+class EncodedLearner(FakeFeatureLearner):
+    """A learner that measures distance in its own space (as the laplacian features do): its
+    activation is ``-||encode(x) - c_i||`` with codes that are not its prototypes (the views
+    it shows in pictures)."""
+
+    def __init__(self, prototypes: FloatArray, codes: FloatArray, scale: float = 2.0) -> None:
+        super().__init__(prototypes)
+        self._codes = np.array(codes, dtype=np.float64)
+        self.scale = scale
+
+    def encode(self, samples: FloatArray) -> FloatArray:
+        return np.array(samples, dtype=np.float64) * self.scale  # a space of its own
+
+    @property
+    def unit_codes(self) -> FloatArray:
+        return self._codes
+
+    def activations(self, x: FloatArray) -> FloatArray:
+        return -np.linalg.norm(self.encode(x[None, :])[0] - self._codes, axis=1)
+
+    def activation(self, x: FloatArray, unit: int) -> float:
+        return float(self.activations(x)[unit])
+
+    def winner(self, x: FloatArray) -> int:
+        return int(np.argmax(self.activations(x)))
+
+    def winners(self, samples: FloatArray) -> sopta.IntArray:
+        return np.array([self.winner(x) for x in samples], dtype=np.int64)
+
+
+@pytest.mark.parametrize("predicts", ["sensation", "activation"])
+def test_learned_hill_climbing_climbs_the_learners_own_activation(predicts: str) -> None:
+    # prototypes (views) at x = 8 and 3, but the learner's activation peaks at x = 6 and 1:
+    # the climb ends where the learner's activation does, not at the prototypes
+    world = NoPeekWorld(length=10)
+    codes = 2.0 * np.stack([sense(world, 6.0), sense(world, 1.0)])
+    features = EncodedLearner(two_units(world).prototypes, codes)
+    law = fitted_law(world, features, model={"predicts": predicts})
+    for start, end in ((5.0, 6.0), (8.0, 6.0), (3.0, 1.0)):
+        ctx = context(world, features, start)
+        law.run(ctx, AHEAD)
+        assert world.pose[0] == end, (start, world.pose[0])
+
+
+def test_the_kernel_climbs_what_the_learners_activation_climbs() -> None:
+    # for a learner in the sensation's own space the compiled kernel over the prototypes and
+    # the learner's activation() are the same climb, move for move
+    world = NoPeekWorld(length=30)
+    plain = FakeFeatureLearner.for_world(FakeWorld(length=30), 8)
+    # the same activation, asked through activation() (the class has its own encode)
+    wrapped = EncodedLearner(plain.prototypes, plain.prototypes, scale=1.0)
+    paths = []
+    for features in (plain, wrapped):
+        law = fitted_law(world, features)
+        ends = []
+        for start in np.arange(0.0, 31.0, 1.5):
+            ctx = context(world, features, float(start))
+            law.run(ctx, AHEAD)
+            ends.append(np.array(ctx.trajectory))
+        paths.append(ends)
+    assert all(np.array_equal(a, b) for a, b in zip(*paths, strict=True))
+
+
 def test_an_options_episode_with_learned_hill_climbing_logs_zero_peeks() -> None:
     world = NoPeekWorld(length=10, goal=11, max_steps=60)
     features = two_units(world)

@@ -131,15 +131,11 @@ def test_the_distances_are_the_norms() -> None:
 
 
 def test_the_law_conforms_to_the_kit() -> None:
-    # The kit's watched world does not pass World.inverse_action on (it gives None), so there
-    # the law climbs on the primitives alone and the default pairs, which need undoing, are not
-    # tried; the compound moves are checked below on a FakeWorld.
-    results = check_control_law("compound_hill_climbing")
-    assert {r.status for r in results} <= {"passed", "skipped"}
-    sampled = check_control_law("compound_hill_climbing", {"mode": "sampled"}, on_fail="return")
-    assert sampled and all(
-        r.status == "failed" and "gives no inverse" in r.message for r in sampled
-    )  # a clear error, not a climb that cannot undo its samples
+    # The kit's watched world passes World.inverse_action on, so the default pairs (which need
+    # undoing) are looked along with ctx.peek_path, and the sampled mode undoes its samples
+    for config in (None, {"mode": "sampled"}):
+        results = check_control_law("compound_hill_climbing", config)
+        assert {r.status for r in results} <= {"passed", "skipped"}
 
 
 @pytest.mark.parametrize("mode", ["lookahead", "sampled"])

@@ -388,10 +388,29 @@ class Wandering(FakeControlLaw):
                 return
 
 
+class ClimbsThePrototypes(FakeControlLaw):
+    """Hill climbing on the distance to ``features.prototypes``, not on the learner's
+    activation (what learned_hill_climbing did before issue 26)."""
+
+    def run(self, ctx: sopta.OptionContext, action: int) -> None:
+        for _ in range(self.steps):
+            w = ctx.features.prototypes[ctx.winner]
+            here = float(np.linalg.norm(ctx.observation - w))
+            rises = [here - float(np.linalg.norm(ctx.peek(a) - w)) for a in range(4)]
+            best = int(np.argmax(rises))
+            if rises[best] <= 0.0 or not ctx.step(best):
+                return
+
+
 @pytest.mark.parametrize(
     ("law", "check", "fragment"),
     [
         (BypassesContext, "check_control_law_acts_only_through_ctx_step", "{'move': 1}"),
+        (
+            ClimbsThePrototypes,
+            "check_control_law_follows_the_learners_activation",
+            "climbs something other than the learner's activation",
+        ),
         (PeeksUncounted, "check_control_law_acts_only_through_ctx_step", "counted only 0"),
         (ReadsThePose, "check_control_law_acts_only_through_ctx_step", "simulator's pose"),
         (AsksTheWorld, "check_control_law_acts_only_through_ctx_step", "not its to read"),
@@ -404,6 +423,23 @@ def test_check_control_law_catches(law: type[FakeControlLaw], check: str, fragme
     problems = failed(check_control_law(lambda ctx: law(5), max_steps=200, on_fail="return"))
     assert check in problems, problems
     assert fragment in problems[check]
+
+
+@pytest.mark.parametrize(
+    ("law", "config"),
+    [
+        ("hill_climbing", {"mode": "sampled"}),
+        ("hill_climbing", {"forbid_inverse": True}),
+        ("learned_hill_climbing", {"forbid_inverse": True}),
+        ("compound_hill_climbing", {"mode": "sampled"}),
+    ],
+)
+def test_check_control_law_can_check_a_law_that_undoes_its_moves(
+    law: str, config: dict[str, object]
+) -> None:
+    # the kit's watched world passes World.inverse_action on: a sampled climb (each sample
+    # undone by the inverse primitive) and forbid_inverse are checked, not refused
+    check_control_law(law, config)
 
 
 # -- explorers ------------------------------------------------------------------------------

@@ -93,7 +93,7 @@ def _aggregate(records: Sequence[dict[str, Any]], *, clusters: int | None = None
             if reached
             else None,
             "steps_to_goal": float(np.median([g["steps"] for g in reached])) if reached else None,
-            **_greedy_episodes_summary(records),
+            **_greedy_episodes_summary(records, clusters),
         },
         **_curve_summary([r["greedy_curve"] for r in records if r.get("greedy_curve")]),
         **_place_summary([r["place_quality"] for r in records if r.get("place_quality")]),
@@ -122,17 +122,24 @@ def _place_summary(qualities: Sequence[dict[str, Any]]) -> dict[str, Any]:
     return {"place_quality": pooled}
 
 
-def _greedy_episodes_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any]:
+def _greedy_episodes_summary(
+    records: Sequence[dict[str, Any]], clusters: int | None = None
+) -> dict[str, Any]:
     """With ``evaluation.greedy_episodes: N``: each run's share of its N greedy episodes that
     reached the goal, and the mean share over runs with its Student t 95% interval (clipped to
-    [0, 1]); ``reached_goal`` above stays the share of runs whose first greedy episode did."""
-    from .._analysis.stats import summarize
+    [0, 1]); ``reached_goal`` above stays the share of runs whose first greedy episode did.
+    With ``clusters`` K (``feature_sets: K``) the interval is over the K feature sets' mean
+    shares, as the final return's is: runs that share a feature set are not independent."""
+    from .._analysis.stats import summarize, summarize_clusters
 
     evaluations = [r["greedy_episodes"] for r in records if r.get("greedy_episodes")]
     if not evaluations:
         return {}
     shares = [float(np.mean([e["reached_goal"] for e in ev["episodes"]])) for ev in evaluations]
-    stats = summarize(np.array(shares))
+    if clusters is None:
+        stats, over, units = summarize(np.array(shares)), "runs", len(shares)
+    else:
+        stats, over, units = summarize_clusters(np.array(shares), clusters), "feature sets", clusters
     lo, hi = stats["ci95"]
     return {
         "episodes_per_run": len(evaluations[0]["episodes"]),
@@ -141,6 +148,8 @@ def _greedy_episodes_summary(records: Sequence[dict[str, Any]]) -> dict[str, Any
             "mean": stats["mean"],
             "se": stats["se"],
             "ci95": [float(np.clip(lo, 0.0, 1.0)), float(np.clip(hi, 0.0, 1.0))],
+            "interval_over": over,
+            "independent_units": units,
         },
         "goal_shares": shares,
     }

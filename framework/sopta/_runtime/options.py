@@ -91,6 +91,9 @@ class OptionContext:
         start_winner: the winner when the current option started.
         steps: primitive steps of the current option; reward: its discounted reward.
         peeks: lookahead calls (:meth:`peek`) of the current option.
+        lookahead_moves: the motor moves :meth:`peek_path` made over the episode to look
+            along a path and back (no steps of the task; the conformance kit tells them
+            apart from a law's own ``world.move``).
         episode_steps, episode_return, collisions, episode_peeks: totals over the episode.
         terminated, truncated: the episode has ended (goal / step cap).
         collided: the last step collided.
@@ -107,6 +110,7 @@ class OptionContext:
         "episode_steps",
         "features",
         "gamma",
+        "lookahead_moves",
         "observation",
         "peeks",
         "reward",
@@ -145,6 +149,7 @@ class OptionContext:
         self._discount = 1.0
         self.peeks = 0
         self.episode_peeks = 0
+        self.lookahead_moves = 0
         self.episode_steps = 0
         self.episode_return = 0.0
         self.collisions = 0
@@ -216,10 +221,12 @@ class OptionContext:
             else:
                 self.peek(action)  # what the robot would see on the way: counted too
                 _, collided = self._world.move(action)
+                self.lookahead_moves += 1
                 if not collided:
                     undo.append(int(inverse[action]))
         for action in reversed(undo):
             self._world.move(action)
+            self.lookahead_moves += 1
         return seen
 
     @property

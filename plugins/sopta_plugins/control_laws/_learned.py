@@ -25,7 +25,7 @@ from sopta import (
     save_state,
 )
 
-from ._predictors import RidgeGradientPredictor
+from ._predictors import RidgeGradientPredictor, measures_in_the_sensation_space
 
 __all__ = ["LearnedHillClimbing"]
 
@@ -51,6 +51,12 @@ class LearnedHillClimbing(LearnedControlLaw):
       steps back and leaves that primitive out until the activation next rises, so it tries
       the next-best predicted one. Without this check a wrong prediction can make the climb
       oscillate between two poses until ``max_steps``. ``stop`` needs no inverse actions.
+
+    The climbed activation is the feature learner's own (``features.activation``): a learner
+    that measures distance in an encoding of the sensation (the laplacian features) is climbed
+    in that encoding, as ``hill_climbing`` climbs it; for a learner that measures distance in
+    the sensation's own space (GNG, SOM) the interface fixes it to ``-||x - w_j||`` and the
+    compiled kernel computes exactly that over the prototypes.
 
     ``target``, ``tolerance`` and ``max_steps`` are those of ``hill_climbing``. The predictor
     is fitted by :meth:`fit` on the exploration walk's transitions (the core calls it once per
@@ -119,7 +125,10 @@ class LearnedHillClimbing(LearnedControlLaw):
                 f"{_NAME}: the predictor was fitted for {predictor.n_actions} primitives, the "
                 f"world has {n_actions}"
             )
-        prototypes = ctx.features.prototypes
+        features = ctx.features
+        # the sensation's own space: the kernel over the prototypes is the learner's activation
+        kernel = measures_in_the_sensation_space(features)
+        prototypes = features.prototypes
         blocked = self._blocked
         if len(blocked) != n_actions:
             blocked = self._blocked = np.zeros(n_actions, dtype=bool)
@@ -132,22 +141,32 @@ class LearnedHillClimbing(LearnedControlLaw):
             if follow_winner:
                 unit = ctx.winner
             x = ctx.observation
-            gains = predictor.gains(x, unit, prototypes)
+            if kernel:
+                gains = predictor.gains(x, unit, prototypes)
+            else:
+                gains = predictor.gains_of(features, x, unit)
             gains[blocked] = -np.inf
             if excluded >= 0:
                 gains[excluded] = -np.inf
             best = int(np.argmax(gains))  # lowest index on ties
             if not gains[best] > threshold:
                 return
-            w = prototypes[unit]
-            here = float(np.sqrt((x - w) @ (x - w)))
+            if kernel:
+                w = prototypes[unit]
+                here = float(np.sqrt((x - w) @ (x - w)))
+            else:
+                here = -features.activation(x, unit)
             if not ctx.step(best):
                 return
             if ctx.collided:
                 blocked[best] = True
                 continue
-            moved = ctx.observation - w
-            if float(np.sqrt(moved @ moved)) < here:  # the activation rose: go on
+            if kernel:
+                moved = ctx.observation - w
+                there = float(np.sqrt(moved @ moved))
+            else:
+                there = -features.activation(ctx.observation, unit)
+            if there < here:  # the activation rose: go on
                 blocked[:] = False
                 continue
             # a wrong prediction: the activation did not rise

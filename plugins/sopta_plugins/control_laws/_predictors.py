@@ -7,7 +7,10 @@ under each primitive ``a``,
 
     g_a(x) = a_j(x_a) - a_j(x),
 
-with ``x_a`` the sensation after ``a``. It learns from the exploration walk's primitive
+with ``x_a`` the sensation after ``a``. The activation is the feature learner's own: a learner
+that measures distance in an encoding of the sensation (``FeatureLearner.encode`` and
+``unit_codes``, e.g. the laplacian features) has ``a_j(x) = -||encode(x) - c_j||``, and the
+targets and gains below are taken in that space. It learns from the exploration walk's primitive
 transitions ``(x_t, a_t, x_t+1)``: every one is a sample of what ``a_t`` does from ``x_t``.
 
 Two ridge-regression models (one linear map per primitive, closed form):
@@ -41,7 +44,13 @@ from numpy.typing import NDArray
 
 from sopta import FeatureLearner, FloatArray, IntArray, PrimitiveTransitions, SoptaError
 
-__all__ = ["RidgeGradientPredictor", "ridge_fit", "sensation_gains"]
+__all__ = [
+    "RidgeGradientPredictor",
+    "measures_in_the_sensation_space",
+    "ridge_fit",
+    "sensation_gains",
+    "unit_distances",
+]
 
 PREDICTS = ("sensation", "activation", "value")
 
@@ -90,6 +99,32 @@ def _stop_or_go(weights: FloatArray, x: FloatArray) -> FloatArray:
 def _distances(rows: FloatArray, prototype: FloatArray) -> FloatArray:
     diff = rows - prototype
     return np.sqrt(np.einsum("...j,...j->...", diff, diff))
+
+
+def measures_in_the_sensation_space(features: FeatureLearner) -> bool:
+    """Whether ``features`` measure distance in the sensation's own space (they keep
+    ``FeatureLearner.encode`` and ``unit_codes``). The interface then fixes the activation to
+    ``-||x - w_j||`` over the prototypes, and the conformance kit holds every learner's
+    ``activation()`` to it, so the compiled kernel climbs exactly the learner's activation; a
+    learner with its own encoding is climbed through ``activation()`` itself."""
+    cls = type(features)
+    return cls.encode is FeatureLearner.encode and cls.unit_codes is FeatureLearner.unit_codes
+
+
+def unit_distances(features: FeatureLearner, rows: FloatArray) -> FloatArray:
+    """``||encode(x) - c_i||`` for every row ``x`` of ``rows`` (n, dim) and every unit ``i``:
+    minus the learner's activations, shape (n, n_units)."""
+    codes = np.asarray(features.unit_codes, dtype=np.float64)
+    encoded = np.asarray(features.encode(rows), dtype=np.float64)
+    return _distances(encoded[:, None, :], codes)
+
+
+def winner_distances(features: FeatureLearner, rows: FloatArray, units: IntArray) -> FloatArray:
+    """``||encode(x_n) - c_units[n]||`` for every row: minus the activation of each row's own
+    unit, shape (n,)."""
+    codes = np.asarray(features.unit_codes, dtype=np.float64)
+    encoded = np.asarray(features.encode(rows), dtype=np.float64)
+    return _distances(encoded, codes[units])
 
 
 def sensation_gains(
@@ -180,12 +215,13 @@ class RidgeGradientPredictor:
         return self.weights is not None
 
     # -- learning ------------------------------------------------------------------------------
-    def _targets(self, before: FloatArray, after: FloatArray, prototypes: FloatArray) -> FloatArray:
+    def _targets(
+        self, before: FloatArray, after: FloatArray, features: FeatureLearner
+    ) -> FloatArray:
         if self.predicts == "sensation":
             return after - before
-        return _distances(before[:, None, :], prototypes) - _distances(
-            after[:, None, :], prototypes
-        )
+        # the rise of every unit's activation, in the learner's own space
+        return unit_distances(features, before) - unit_distances(features, after)
 
     def fit(
         self,
@@ -209,11 +245,11 @@ class RidgeGradientPredictor:
                 f"learned_hill_climbing: transitions have {x.shape[1]}-d sensations but the "
                 f"features take {features.dim}-d inputs"
             )
-        prototypes = features.prototypes
+        n_units = features.n_units
         n_train = n - round(holdout * n)
         if n_train < 1:
             raise SoptaError(f"learned_hill_climbing: holdout {holdout} leaves no training data")
-        k = x.shape[1] if self.predicts == "sensation" else len(prototypes)
+        k = x.shape[1] if self.predicts == "sensation" else n_units
         weights = np.zeros((n_actions, x.shape[1] + 1, k))
         train = np.arange(n_train)
         counts = np.bincount(actions[train], minlength=n_actions)
@@ -225,7 +261,7 @@ class RidgeGradientPredictor:
             )
         by_action = [train[actions[train] == a] for a in range(n_actions)]
         grams = [_gram(x[rows], self.ridge) for rows in by_action]
-        rewards = [self._targets(x[rows], x_next[rows], prototypes) for rows in by_action]
+        rewards = [self._targets(x[rows], x_next[rows], features) for rows in by_action]
         for a, rows in enumerate(by_action):
             weights[a] = _solve(grams[a], x[rows], rewards[a])
         if self.predicts == "value":
@@ -243,7 +279,7 @@ class RidgeGradientPredictor:
         self.weights = weights
         self.n_actions = n_actions
         self.dim = x.shape[1]
-        self.n_units = len(prototypes)
+        self.n_units = n_units
         self._prepare()
         return {
             "predicts": self.predicts,
@@ -270,10 +306,10 @@ class RidgeGradientPredictor:
         x = transitions.observations[rows]
         x_next = transitions.next_observations[rows]
         actions = transitions.actions[rows]
-        prototypes = features.prototypes
         winners = features.winners(x)
-        w = prototypes[winners]
-        realized = _distances(x, w) - _distances(x_next, w)
+        # the rise of the winner's activation, in the learner's own space
+        here = winner_distances(features, x, winners)
+        realized = here - winner_distances(features, x_next, winners)
         predicted = np.empty(len(rows))
         change_error = np.empty_like(x) if self.predicts == "sensation" else None
         for a in range(self.n_actions):
@@ -283,7 +319,9 @@ class RidgeGradientPredictor:
             out = x[mine] @ self.weights[a, :-1] + self.weights[a, -1]
             if change_error is not None:
                 change_error[mine] = out - (x_next[mine] - x[mine])
-                predicted[mine] = _distances(x[mine], w[mine]) - _distances(x[mine] + out, w[mine])
+                predicted[mine] = here[mine] - winner_distances(
+                    features, x[mine] + out, winners[mine]
+                )
             else:
                 predicted[mine] = out[np.arange(len(mine)), winners[mine]]
         error = predicted - realized
@@ -327,14 +365,42 @@ class RidgeGradientPredictor:
         self._scratch = np.empty(n_actions * k, dtype=np.float32)
         self._x1 = np.ones(rows)
 
-    def gains(self, x: FloatArray, unit: int, prototypes: FloatArray) -> FloatArray:
-        """Predicted ``g_a`` of unit ``unit`` for every primitive, from sensation ``x``
-        (a fresh array)."""
+    def _fitted(self) -> None:
         if self.weights is None:
             raise SoptaError(
                 "learned_hill_climbing: the predictor is not fitted (it learns from the "
                 "exploration walk: run it through `sopta run`, or call fit)"
             )
+
+    def predicted_sensations(self, x: FloatArray) -> FloatArray:
+        """The sensation model's ``x_a = x + [x, 1] B_a`` for every primitive, shape
+        (n_actions, dim) (a fresh array)."""
+        self._fitted()
+        if self.predicts != "sensation":
+            raise SoptaError(
+                f"learned_hill_climbing: a model that predicts {self.predicts!r} predicts no "
+                "sensations"
+            )
+        return np.asarray((x @ self._matrix + self._bias).reshape(-1, len(x)) + x)
+
+    def gains_of(self, features: FeatureLearner, x: FloatArray, unit: int) -> FloatArray:
+        """Predicted ``g_a`` of unit ``unit`` for every primitive, measured by the learner's
+        own ``activation()`` (a fresh array): for the sensation model
+        ``activation(x_a, j) - activation(x, j)`` over the predicted sensations; the activation
+        and value models were fitted on the learner's own activations already."""
+        if self.predicts != "sensation":
+            return self.gains(x, unit, features.prototypes)
+        here = features.activation(x, unit)
+        return np.array(
+            [features.activation(row, unit) - here for row in self.predicted_sensations(x)]
+        )
+
+    def gains(self, x: FloatArray, unit: int, prototypes: FloatArray) -> FloatArray:
+        """Predicted ``g_a`` of unit ``unit`` for every primitive, from sensation ``x``
+        (a fresh array), with the sensation model's gains measured to ``prototypes[unit]`` in
+        the sensation's space (the hot path for learners that measure distance there;
+        :meth:`gains_of` for the others)."""
+        self._fitted()
         if self.predicts != "sensation":
             if unit >= self.n_units:
                 raise SoptaError(

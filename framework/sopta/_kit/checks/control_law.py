@@ -51,6 +51,11 @@ class _Watched(World):
         self._count("peek")
         return self.inner.peek(action)
 
+    def inverse_action(self, action: int) -> int | None:
+        # what the motor knows of its own commands, not the simulator's state: a law may ask
+        # (a sampled climb undoes each sample with it)
+        return self.inner.inverse_action(action)
+
     def observe(self) -> FloatArray:
         return self.inner.observe()
 
@@ -66,6 +71,71 @@ class _Watched(World):
         return self.inner.coverage(positions)
 
 
+class _Reprototyped(FeatureLearner):
+    """A feature learner whose queries are those of ``inner`` (winner, activations, encoding)
+    but whose ``prototypes`` are another array: what a learner with its own encoding looks like
+    to a law, whose activation is not the distance to its prototypes."""
+
+    def __init__(self, inner: FeatureLearner, prototypes: FloatArray) -> None:
+        self.inner = inner
+        self.dim = inner.dim
+        self._prototypes = np.array(prototypes, dtype=np.float64)
+        self._prototypes.flags.writeable = False
+
+    @property
+    def n_units(self) -> int:
+        return self.inner.n_units
+
+    @property
+    def max_units(self) -> int:
+        return self.inner.max_units
+
+    @property
+    def prototypes(self) -> FloatArray:
+        return self._prototypes
+
+    def partial_fit(self, samples: FloatArray) -> None:
+        raise AssertionError("a control law trained the feature learner (partial_fit)")
+
+    def encode(self, samples: FloatArray) -> FloatArray:
+        return self.inner.encode(samples)
+
+    @property
+    def unit_codes(self) -> FloatArray:
+        return self.inner.unit_codes
+
+    def winner(self, x: FloatArray) -> int:
+        return self.inner.winner(x)
+
+    def winners(self, samples: FloatArray) -> Any:
+        return self.inner.winners(samples)
+
+    def activations(self, x: FloatArray) -> FloatArray:
+        return self.inner.activations(x)
+
+    def activation(self, x: FloatArray, unit: int) -> float:
+        return self.inner.activation(x, unit)
+
+    def quantization_error(self, samples: FloatArray) -> float:
+        return self.inner.quantization_error(samples)
+
+    def save(self, path: Any) -> None:
+        raise AssertionError("a control law saved the feature learner")
+
+    @classmethod
+    def load(cls, path: Any) -> FeatureLearner:
+        raise AssertionError("a control law loaded a feature learner")
+
+
+def _other_prototypes(features: FeatureLearner) -> FloatArray:
+    """The prototypes in reverse order (shifted too, should they read the same backwards)."""
+    prototypes = np.array(features.prototypes, dtype=np.float64)
+    other = prototypes[::-1].copy()
+    if np.array_equal(other, prototypes):
+        other = other + 1.0
+    return other
+
+
 class _ControlLawChecks:
     def __init__(self, make: Maker, world: WorldMaker, *, seed: int, max_steps: int) -> None:
         self.make = make
@@ -73,12 +143,16 @@ class _ControlLawChecks:
         self.seed = seed
         self.max_steps = max_steps
 
-    def fresh(self) -> ControlLaw:
+    def fresh(
+        self, features_of: Callable[[FeatureLearner], FeatureLearner] | None = None
+    ) -> ControlLaw:
         law = self.make(BuildContext(seed=self.seed))
         expect_built(law, ControlLaw)
         if isinstance(law, LearnedControlLaw):
             # as the core does: fit it on a random walk through the ground world first
             world, features = self.world(self.max_steps)
+            if features_of is not None:
+                features = features_of(features)
             recorder = TransitionRecorder(law.max_transitions)
             walk = recorder.wrap(world)
             rng = np.random.default_rng(self.seed)
@@ -89,8 +163,16 @@ class _ControlLawChecks:
             law.fit(recorder.transitions(), features, np.random.default_rng(self.seed))
         return law
 
-    def episode(self, cap: int, *, record: bool = False) -> tuple[_Watched, OptionContext]:
+    def episode(
+        self,
+        cap: int,
+        *,
+        record: bool = False,
+        features_of: Callable[[FeatureLearner], FeatureLearner] | None = None,
+    ) -> tuple[_Watched, OptionContext]:
         world, features = self.world(cap)
+        if features_of is not None:
+            features = features_of(features)
         watched = _Watched(world)
         observation = watched.reset(np.random.default_rng(self.seed), random_start=True)
         watched.calls.clear()
@@ -135,7 +217,12 @@ class _ControlLawChecks:
                 "robot does not know its pose in the map: a law acts on its sensations, "
                 "ctx.observation and ctx.winner)",
             )
-            other = {k: v for k, v in watched.calls.items() if k not in ("step", "peek", "pose")}
+            # the motor moves of ctx.peek_path (a counted look along a path) are the core's
+            calls = dict(watched.calls)
+            calls["move"] = calls.get("move", 0) - ctx.lookahead_moves
+            other = {
+                k: v for k, v in calls.items() if k not in ("step", "peek", "pose") and v != 0
+            }
             expect(
                 not other,
                 f"ControlLaw.run(ctx, {action}) called {other} on the world (a law acts only "
@@ -173,6 +260,34 @@ class _ControlLawChecks:
             "two laws built with the same seed drove the same world along different paths",
         )
 
+    def follows_the_learners_activation(self) -> None:
+        # Twice from every primitive, over the same learner's queries (winner, activation,
+        # encoding): once with its own prototypes, once with other prototypes. The activation
+        # a law climbs is the learner's (FeatureLearner.activation; -||encode(x) - c_j||), and
+        # a learner with its own encoding (the laplacian features) does not measure the
+        # distance to its prototypes, so the paths must not differ.
+        def honest(features: FeatureLearner) -> FeatureLearner:
+            return _Reprototyped(features, features.prototypes)
+
+        def misleading(features: FeatureLearner) -> FeatureLearner:
+            return _Reprototyped(features, _other_prototypes(features))
+
+        for action in range(len(self.world(self.max_steps)[0].action_names)):
+            paths = []
+            for features_of in (honest, misleading):
+                law = self.fresh(features_of)
+                _, ctx = self.episode(self.max_steps, record=True, features_of=features_of)
+                self.run(law, ctx, action)
+                paths.append(np.array(ctx.trajectory))
+            expect(
+                paths[0].shape == paths[1].shape and np.array_equal(paths[0], paths[1]),
+                f"ControlLaw.run(ctx, {action}) drove another path when only the feature "
+                "learner's prototypes changed (its winner and activation stayed the same): the "
+                "law climbs something other than the learner's activation (use "
+                "features.activation / activations, or encode and unit_codes; a learner with "
+                "its own encoding does not measure the distance to its prototypes)",
+            )
+
 
 def control_law_checks(
     make: Maker, world: WorldMaker, *, seed: int, max_steps: int
@@ -183,4 +298,5 @@ def control_law_checks(
         ("check_control_law_stops_when_the_episode_ends", c.stops_when_the_episode_ends),
         ("check_control_law_terminates_on_its_own", c.terminates_on_its_own),
         ("check_control_law_is_deterministic", c.is_deterministic),
+        ("check_control_law_follows_the_learners_activation", c.follows_the_learners_activation),
     ]
