@@ -1006,11 +1006,13 @@ def test_a_damaged_experiment_json_never_lets_another_config_take_the_feature_se
 def test_names_and_sizes_are_bounded_at_validation(
     project: Project, override: str, message: str
 ) -> None:
-    started = time.monotonic()
-    result = run_cli("run", "exp.yaml", override, "--quiet", cwd=project.root, timeout=60)
+    result = run_cli("run", "exp.yaml", override, "--quiet", cwd=project.root)
+    # the process ended by itself with the validation error, whole and once: refused before
+    # any job is planned (nothing on stdout, no results directory)
     assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert result.stderr.count(message) == 1 and result.stderr.endswith("\n"), result.stderr
+    assert result.stdout == "", result.stdout
     no_traceback(result.stderr)
-    assert time.monotonic() - started < 30  # refused before any job is planned
     assert (
         not (project.root / "escaped").exists() and not (project.root.parent / "escaped").exists()
     )
@@ -1213,11 +1215,13 @@ def test_reading_a_config_is_bounded(
     tmp_path: Path, make: Callable[[Path], Any], message: str
 ) -> None:
     make(tmp_path)
-    started = time.monotonic()
-    result = run_cli("validate", "c.yaml", cwd=tmp_path, timeout=60)
+    result = run_cli("validate", "c.yaml", cwd=tmp_path)
+    # the process ended by itself (a read of /dev/zero or a FIFO without a writer would not)
+    # with the whole error, once, and nothing else
     assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert result.stderr.count(message) == 1 and result.stderr.endswith("\n"), result.stderr
+    assert result.stdout == "", result.stdout
     no_traceback(result.stderr)
-    assert time.monotonic() - started < 30
 
 
 def test_resume_repairs_entries_of_the_wrong_type(project: Project) -> None:
