@@ -123,3 +123,17 @@ def test_the_configuration_reference_never_cuts_a_description() -> None:
                 checked += 1
     assert checked >= 3
     assert first_paragraph("One line\n    wrapped here.\n\n    More.") == "One line wrapped here."
+
+
+def test_the_configuration_reference_covers_every_kind_of_component() -> None:
+    # every kind the registry knows has its section, with every built-in component of it
+    import sopta
+    from sopta._config.reference import builtin_registry
+
+    reference = configuration_markdown()
+    registry = builtin_registry()
+    for kind in sopta.get_registry().kinds():
+        components = registry.components(kind)
+        assert components, kind
+        for name in components:
+            assert f"### `{name}`" in reference, (kind, name)

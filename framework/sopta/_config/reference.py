@@ -30,6 +30,8 @@ _KIND_TITLES = {
     "control_law": "Control laws (`agent.actions.laws[]`)",
     "learner": "Learners (`agent.learner`)",
     "runner": "Runners (`runner`)",
+    "causal_map": "Causal maps (`agent.causal_map`)",
+    "place_model": "Place models (`agent.places`)",
 }
 
 

@@ -65,7 +65,7 @@ class PlaceModel(ABC):
     """Places that explain the causal level's <view, option, view> triples.
 
     The core collects :class:`ViewEpisode`\\ s (random options from the world's start, after
-    the features are learned; ``agent.places.exploration_episodes``), calls :meth:`fit` once,
+    the features are learned; ``agent.place_exploration_episodes``), calls :meth:`fit` once,
     and then, in every episode of the task, :meth:`reset` at its first distinctive state and
     :meth:`step` after every option: the place they return is ``State.winner`` for the learner,
     the initiation rules and the causal map. Hill climbing still climbs the view's unit: the
