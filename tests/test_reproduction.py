@@ -1,8 +1,9 @@
 """The paper's claims on the real system (docs/reproduction.md has the full-budget numbers).
 
 The default run checks the central claim at a reduced budget; ``-m slow`` runs the full
-experiments of configs/paper.yaml and configs/sopta.yaml (20 runs x 500 episodes each, about
-5 minutes each on 2 cores) and asserts each claim as stated: those that do not hold are strict
+experiments of configs/paper.yaml and configs/sopta.yaml (20 runs x 500 episodes each; 654 to
+1,862 s each on 2 shared cores, docs/reproduction.md and docs/places.md) and asserts each claim
+as stated: those that do not hold are strict
 xfails, so that they are reported as not holding and flagged the day they start to."""
 
 from __future__ import annotations

@@ -2,8 +2,8 @@
 # configs/sopta.yaml learned on a graph-drawing (Laplacian) encoding of the scan instead of on
 # the scan itself. The encoding is learned from the exploration walk so that distance in it
 # follows how many primitive steps apart two scans were seen. `options` is sopta.yaml's agent
-# over the raw scan, `options_laplacian` the same agent over the encoding; everything else
-# (walk, GNG values, options, learner) is sopta.yaml's.
+# as it was before it dropped its privileges (below) over the raw scan, `options_laplacian` the
+# same agent over the encoding; everything else (GNG values, options, learner) is sopta.yaml's.
 #   sopta run configs/ablations/laplacian_features.yaml seed=1
 #   sopta inspect runs/laplacian-features --json     # place quality and task numbers
 # The encoder's values are overridable from the command line (agent.feature_learner.dims=32).
