@@ -368,7 +368,7 @@ def one_torch_thread():  # type: ignore[no-untyped-def]
     torch.set_num_threads(threads)
 
 
-def test_sb3_dqn_learns_on_a_world_env(one_torch_thread: None) -> None:
+def test_sb3_dqn_trains_on_a_world_env(one_torch_thread: None) -> None:
     sb3 = pytest.importorskip("stable_baselines3")
     from stable_baselines3.common.env_checker import check_env as sb3_check_env
 

@@ -139,7 +139,11 @@ def _greedy_episodes_summary(
     if clusters is None:
         stats, over, units = summarize(np.array(shares)), "runs", len(shares)
     else:
-        stats, over, units = summarize_clusters(np.array(shares), clusters), "feature sets", clusters
+        stats, over, units = (
+            summarize_clusters(np.array(shares), clusters),
+            "feature sets",
+            clusters,
+        )
     lo, hi = stats["ci95"]
     return {
         "episodes_per_run": len(evaluations[0]["episodes"]),

@@ -220,9 +220,7 @@ class _ControlLawChecks:
             # the motor moves of ctx.peek_path (a counted look along a path) are the core's
             calls = dict(watched.calls)
             calls["move"] = calls.get("move", 0) - ctx.lookahead_moves
-            other = {
-                k: v for k, v in calls.items() if k not in ("step", "peek", "pose") and v != 0
-            }
+            other = {k: v for k, v in calls.items() if k not in ("step", "peek", "pose") and v != 0}
             expect(
                 not other,
                 f"ControlLaw.run(ctx, {action}) called {other} on the world (a law acts only "
