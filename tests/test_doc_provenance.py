@@ -83,6 +83,15 @@ def test_a_malformed_marker_says_where_and_what(text: str, message: str) -> None
         markers(text, "doc.md")
 
 
+def test_a_marker_in_a_code_block_is_an_example() -> None:
+    text = (
+        "```text\n<!-- measured: config=x -->\n```\n\n"
+        "<!-- measured: config=a.yaml condition=o resolved_sha256=1 commit=c -->\n"
+    )
+    (marker,) = markers(text, "doc.md")
+    assert (marker.where, marker.config) == ("doc.md:5", "a.yaml")
+
+
 def test_the_command_prints_the_marker_to_record(capsys: pytest.CaptureFixture[str]) -> None:
     config = str(ROOT / "configs" / "ablations" / "no_privileges.yaml")
     assert main([config, "options"]) == 0

@@ -35,6 +35,7 @@ __all__ = ["Marker", "check_markers", "markers", "resolved_agent_sha256"]
 #: ``<!-- measured: key=value ... -->``, possibly over several lines
 _MARKER = re.compile(r"<!--\s*measured:(.*?)-->", re.DOTALL)
 _REQUIRED = ("config", "condition", "resolved_sha256", "commit")
+_FENCED = re.compile(r"^```.*?^```", re.DOTALL | re.MULTILINE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,6 +66,9 @@ def markers(text: str, source: str = "<text>") -> list[Marker]:
     """Every ``measured:`` marker of a document; a malformed one raises SoptaError saying
     where and what is missing."""
     found = []
+    # a marker shown in a fenced code block is an example, not a claim: blank the blocks out
+    # (keeping their newlines, so that the lines of the others stay where they are)
+    text = _FENCED.sub(lambda m: "\n" * m.group(0).count("\n"), text)
     for match in _MARKER.finditer(text):
         line = text.count("\n", 0, match.start()) + 1
         where = f"{source}:{line}"
