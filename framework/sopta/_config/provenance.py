@@ -94,7 +94,16 @@ def markers(text: str, source: str = "<text>") -> list[Marker]:
                     + ([f"unknown {', '.join(unknown)}"] if unknown else [])
                 )
             )
-        found.append(Marker(where, *(fields[k] for k in _REQUIRED), tuple(overrides)))
+        found.append(
+            Marker(
+                where,
+                config=fields["config"],
+                condition=fields["condition"],
+                resolved_sha256=fields["resolved_sha256"],
+                commit=fields["commit"],
+                overrides=tuple(overrides),
+            )
+        )
     return found
 
 
