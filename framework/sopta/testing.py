@@ -257,7 +257,9 @@ def check_control_law(
 ) -> list[CheckResult]:
     """Check a :class:`sopta.ControlLaw` from every primitive action: it acts only through
     ``ctx.step`` (and looks ahead through ``ctx.peek``), returns once the episode has ended,
-    terminates on its own within ``max_steps``, and drives the same path twice. ``world(cap)``
+    terminates on its own within ``max_steps``, drives the same path twice, and climbs the
+    feature learner's activation (its path does not change when only the learner's
+    ``prototypes`` do; the watched world passes ``inverse_action`` on). ``world(cap)``
     gives a world whose episodes are cut after ``cap`` steps and a trained feature learner
     (default :func:`corridor_with_features`)."""
     return _control_law_suite(
