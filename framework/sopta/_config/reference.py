@@ -31,6 +31,8 @@ _KIND_TITLES = {
     "learner": "Learners (`agent.learner`)",
     "runner": "Runners (`runner`)",
     "tracker": "Trackers (`tracking[]`)",
+    "causal_map": "Causal maps (`agent.causal_map`)",
+    "place_model": "Place models (`agent.places`)",
 }
 
 
