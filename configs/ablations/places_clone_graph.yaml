@@ -15,6 +15,8 @@ agent:
   # measured before configs/sopta.yaml's learner saw odometry places (issue 23): the winner
   places: null
   places_refit_every: null
+  # and before its motor erred (issue 23): the paper's exact motor, no odometry drift
+  world: {motion_noise: {translation: 0.0, rotation: 0.0}}
   explorer: {restart_every: 500}
   actions:
     laws:
