@@ -31,6 +31,7 @@ from .options import (
     Option,
     OptionContext,
 )
+from .memory import ArrivalMemory
 from .places import PlaceModel, ViewEpisode
 
 __all__ = ["Agent", "EpisodeRecord", "explore_views", "learned_laws", "run_episode"]
@@ -66,6 +67,9 @@ class Agent:
     #: the topological level: the learner's state is its place instead of the raw winner
     #: (None: the winner, the paper's state)
     places: PlaceModel | None = None
+    #: records where, in the robot's odometry, and with what view each option ended (None:
+    #: nothing is recorded; ``sopta plan`` navigates by it)
+    memory: ArrivalMemory | None = None
 
     def __post_init__(self) -> None:
         if self.n_features is None:
@@ -245,6 +249,9 @@ def run_episode(
     places = agent.places
     here = agent.locate(ctx)
     buffer = _TransitionBuffer(here) if learn and agent.causal_map is not None else None
+    memory = agent.memory if learn else None
+    if memory is not None:
+        memory.start(here, ctx.odometry, ctx.observation)
     rules = agent.initiation
     for rule in rules:
         rule.reset()
@@ -265,6 +272,11 @@ def run_episode(
         before, here = here, ctx.winner if places is None else agent.locate(ctx, action)
         if buffer is not None:
             buffer.add(action, here, ctx)
+        if memory is not None:
+            memory.arrive(
+                before, action, here, ctx.steps, ctx.odometry, ctx.observation,
+                at_goal=ctx.terminated,
+            )
         if winners is not None:
             winners.append(ctx.winner)
         if seen is not None:
