@@ -196,7 +196,36 @@ def _parser() -> argparse.ArgumentParser:
         "plan", help="reach a new goal by planning on each run's causal map (no learning)"
     )
     plan.add_argument("dir", type=Path, help="a results directory written by sopta run")
-    plan.add_argument("--goal", required=True, metavar="X,Y", help="the new goal, in metres")
+    plan.add_argument(
+        "--goal-scan",
+        metavar="X,Y[,DEG]",
+        help="the goal as a scan the world takes at (X, Y) (four headings without DEG): the "
+        "destination is the state whose recorded views match it best",
+    )
+    plan.add_argument(
+        "--goal-odometry",
+        metavar="X,Y",
+        help="the goal in the robot's odometry frame (start pose at (0, 0), heading along x)",
+    )
+    plan.add_argument("--goal", metavar="X,Y", help="the goal in the map's frame (with --goal-by)")
+    plan.add_argument(
+        "--goal-by",
+        choices=["pose"],
+        help="pose: destinations by the simulator's mean pose of each state (a diagnostic)",
+    )
+    plan.add_argument(
+        "--threshold",
+        type=float,
+        default=0.7,
+        help="the least measured success of an edge the planner uses (default 0.7)",
+    )
+    plan.add_argument(
+        "--cell",
+        type=float,
+        default=1.0,
+        help="split each state by odometry cells of this many metres (0: plan over the "
+        "states themselves; default 1)",
+    )
     plan.add_argument("--condition", help="which condition (default: all with options)")
     plan.add_argument("--json", action="store_true", help="print JSON")
 
@@ -300,9 +329,23 @@ def _dispatch(args: argparse.Namespace) -> int:
 
         return plot_cli(args.target, args.out)
     if command == "plan":
-        from .plan import plan_cli
+        from .plan import PlannerSettings, goal_request, plan_cli
 
-        return plan_cli(args.dir, args.goal, condition=args.condition, as_json=args.json)
+        request = goal_request(
+            goal=args.goal,
+            goal_by=args.goal_by,
+            goal_scan=args.goal_scan,
+            goal_odometry=args.goal_odometry,
+        )
+        return plan_cli(
+            args.dir,
+            request,
+            condition=args.condition,
+            as_json=args.json,
+            settings=PlannerSettings(
+                threshold=args.threshold, odometry_cell=args.cell if args.cell > 0 else None
+            ),
+        )
     if command == "map":
         from .map import map_cli
 

@@ -33,27 +33,39 @@ from .._config.registry import Registry, get_registry
 from .._runtime.agent import explore_views, learned_laws, run_episode
 from .._runtime.experience import TransitionRecorder
 from .._runtime.interfaces import BuildContext, FeatureLearner
+from .._runtime.memory import ArrivalMemory
 from .._runtime.options import LearnedControlLaw
+from .._runtime.places import PlaceModel, ViewEpisode
 from .assembly import build_agent, build_world, learn_features, seeds_for
 from .preflight import verify_input_digests
 from .store import EpisodeLog, ResultsStore, file_sha256, read_json, write_json
 
 __all__ = [
+    "MEMORY_FILE",
+    "PLACES_FILE",
     "FeatureJob",
     "TaskJob",
     "feature_hash",
     "feature_job",
     "feature_set_of",
+    "fit_places",
     "fit_law",
     "law_file",
     "law_key",
     "load_features",
     "load_fitted_laws",
+    "load_memory",
+    "load_places",
+    "saves_places",
     "laws_to_fit",
     "recorder_for",
     "task_job",
 ]
 
+
+#: a run's arrival memory (``ArrivalMemory``) and fitted place model, beside its causal map
+MEMORY_FILE = "memory.npz"
+PLACES_FILE = "places.npz"
 
 #: mixed into the feature seed for the feature-quality probe
 _PROBE_STREAM = 0x9B0BE
@@ -281,19 +293,11 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
         agent_config, registry, features, config_dir=Path(job.config_dir), seeds=seeds
     )
     fits = _load_laws(store, job, agent.options)
-    explored, places_fit = [], None
-    if agent.places is not None:  # the topological level learns before the task
-        fit_start = time.perf_counter()
-        explore_rng = np.random.default_rng(seeds["places"])
-        explored = explore_views(agent, explore_rng, agent_config.place_exploration_episodes)
-        places_fit = {
-            **agent.places.fit(explored, explore_rng),
-            "episodes": len(explored),
-            "executions": int(sum(e.executions for e in explored)),
-            "steps": int(sum(int(e.steps.sum()) for e in explored)),
-            "wall_s": time.perf_counter() - fit_start,
-        }
+    explored, places_fit = fit_places(agent, agent_config, seeds)
     with_views = agent_config.actions.type == "options"
+    if with_views:  # what the robot remembers of its states: sopta plan navigates by it
+        n_states = agent.places.n_places if agent.places is not None else features.max_units
+        agent.memory = ArrivalMemory(n_states, len(agent.options), seed=seeds["evaluation"])
     views = []
     attempt = job.attempt or "direct"
     run_dir = store.begin_run(job.condition, job.run, attempt)
@@ -348,6 +352,13 @@ def _task_job(job: TaskJob) -> dict[str, Any]:
     if agent.causal_map is not None:
         agent.causal_map.save(run_dir / "causal_map.npz")
         files["causal_map.npz"] = file_sha256(run_dir / "causal_map.npz")
+    if agent.memory is not None:
+        agent.memory.save(run_dir / MEMORY_FILE)
+        files[MEMORY_FILE] = file_sha256(run_dir / MEMORY_FILE)
+    if agent.places is not None and saves_places(agent.places):
+        # the fitted place model: the saved policy and map are indexed by its places
+        agent.places.save(run_dir / PLACES_FILE)
+        files[PLACES_FILE] = file_sha256(run_dir / PLACES_FILE)
     quality = None
     if with_views:
         quality = place_quality(
@@ -505,3 +516,47 @@ def load_fitted_laws(
         if key not in fits:
             fits[key] = (report.get("control_law_fits") or {}).get(key)
     return fits
+
+
+def fit_places(
+    agent: Any, agent_config: Any, seeds: dict[str, int]
+) -> tuple[list[ViewEpisode], dict[str, Any] | None]:
+    """The topological level learns before the task: random options from the world's start
+    (``agent.place_exploration_episodes``, the run's ``places`` stream), then the place
+    model's fit. Returns the explored episodes and the fit report (None without a place
+    model)."""
+    if agent.places is None:
+        return [], None
+    fit_start = time.perf_counter()
+    explore_rng = np.random.default_rng(seeds["places"])
+    explored = explore_views(agent, explore_rng, agent_config.place_exploration_episodes)
+    report = {
+        **agent.places.fit(explored, explore_rng),
+        "episodes": len(explored),
+        "executions": int(sum(e.executions for e in explored)),
+        "steps": int(sum(int(e.steps.sum()) for e in explored)),
+        "wall_s": time.perf_counter() - fit_start,
+    }
+    return explored, report
+
+
+def saves_places(places: PlaceModel) -> bool:
+    """Whether the place model can be saved (it overrides ``PlaceModel.save``)."""
+    return type(places).save is not PlaceModel.save
+
+
+def load_places(registry: Registry, agent_config: Any, path: Path) -> PlaceModel:
+    """Load a run's saved place model with the loader of the plugin the config names."""
+    name = agent_config.places.type
+    component = registry.get("place_model", name)
+    if component.spec.load is None:
+        raise SoptaError(f"{path}: place model {name!r} cannot be loaded (its plugin has no loader)")
+    places = component.spec.load(path)
+    if not isinstance(places, PlaceModel):
+        raise SoptaError(f"{path}: loading did not give a sopta.PlaceModel")
+    return places
+
+
+def load_memory(path: Path) -> ArrivalMemory:
+    """A run's arrival memory (``memory.npz``)."""
+    return ArrivalMemory.load(path)

@@ -68,6 +68,8 @@ class ArrivalMemory:
         self._odometry = array("d")  # x, y, theta per arrival
         self._seen = np.zeros(self.n_states + 1, dtype=np.int64)
         self._scans: np.ndarray | None = None  # (nodes, scans_per_state, dim) float32
+        # the odometry where each kept scan was seen (nodes, scans_per_state, 3)
+        self._scan_odometry = np.zeros((self.n_states + 1, self.scans_per_state, 3))
         self._episodes = 0
 
     @property
@@ -113,9 +115,9 @@ class ArrivalMemory:
         self._end.append(int(end))
         self._steps.append(int(steps))
         self._odometry.extend(float(v) for v in odometry[:3])
-        self._keep(end, observation)
+        self._keep(end, observation, odometry)
 
-    def _keep(self, node: int, observation: FloatArray) -> None:
+    def _keep(self, node: int, observation: FloatArray, odometry: FloatArray) -> None:
         """Reservoir sampling: after n arrivals at ``node`` each is kept with probability
         ``scans_per_state / n``."""
         if self._scans is None:
@@ -124,12 +126,10 @@ class ArrivalMemory:
             )
         seen = int(self._seen[node])
         self._seen[node] += 1
-        if seen < self.scans_per_state:
-            self._scans[node, seen] = observation
-            return
-        slot = int(self._rng.integers(seen + 1))
+        slot = seen if seen < self.scans_per_state else int(self._rng.integers(seen + 1))
         if slot < self.scans_per_state:
             self._scans[node, slot] = observation
+            self._scan_odometry[node, slot] = odometry[:3]
 
     # -- queries -----------------------------------------------------------------------------
     @property
@@ -154,6 +154,11 @@ class ArrivalMemory:
         kept = min(int(self._seen[node]), self.scans_per_state)
         return np.asarray(self._scans[node, :kept], dtype=np.float64)
 
+    def scan_odometry(self, node: int) -> FloatArray:
+        """The odometry where each of :meth:`scans` was seen, ``(k, 3)``."""
+        kept = min(int(self._seen[node]), self.scans_per_state)
+        return np.array(self._scan_odometry[node, :kept])
+
     def positions(self, node: int) -> FloatArray:
         """The odometry (x, y) of every arrival at ``node``, ``(k, 2)``."""
         _, _, end, _, odometry = self.table()
@@ -175,6 +180,7 @@ class ArrivalMemory:
                 "odometry": odometry,
                 "seen": self._seen,
                 "scans": scans.astype(np.float32),
+                "scan_odometry": self._scan_odometry,
             },
             meta={
                 "n_states": self.n_states,
@@ -194,7 +200,7 @@ class ArrivalMemory:
         per_state = state_int(meta, "scans_per_state", path, minimum=1)
         memory = cls(n_states, n_options, scans_per_state=per_state)
         memory._episodes = state_int(meta, "episodes", path)
-        needed = ("state", "option", "end", "steps", "odometry", "seen", "scans")
+        needed = ("state", "option", "end", "steps", "odometry", "seen", "scans", "scan_odometry")
         missing = [key for key in needed if key not in arrays]
         if missing:
             raise SoptaError(f"{path}: arrival memory lacks {', '.join(missing)}")
@@ -218,6 +224,9 @@ class ArrivalMemory:
         memory._end = array("q", end.tolist())
         memory._steps = array("q", arrays["steps"].astype(np.int64).tolist())
         memory._odometry = array("d", arrays["odometry"].astype(np.float64).ravel().tolist())
+        if arrays["scan_odometry"].shape != (n_states + 1, per_state, 3):
+            raise SoptaError(f"{path}: scan_odometry has shape {arrays['scan_odometry'].shape}")
+        memory._scan_odometry = arrays["scan_odometry"].astype(np.float64)
         memory._seen = seen
         memory._scans = scans.astype(np.float32) if scans.shape[1] else None
         return memory
