@@ -179,7 +179,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_sopta_plan_runs_a_planned_episode_per_run_in_the_real_world(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
-    assert main(["plan", str(trained), "--goal", "5,5", "--json"]) == 0
+    assert main(["plan", str(trained), "--goal", "5,5", "--goal-by", "pose", "--json"]) == 0
     report = json.loads(capsys.readouterr().out)
     assert report["goal"] == [5.0, 5.0] and set(report["conditions"]) == {"options"}
     entry = report["conditions"]["options"]
@@ -194,16 +194,20 @@ def test_sopta_plan_runs_a_planned_episode_per_run_in_the_real_world(trained: Pa
             assert run["plan_converged"] and run["reach_probability"] > 1.0 - 1e-9
     share = sum(r["reached_goal"] for r in entry["runs"]) / 2
     assert entry["pooled"]["reached_goal"] == share
-    assert main(["plan", str(trained), "--goal", "5,5"]) == 0
+    assert main(["plan", str(trained), "--goal", "5,5", "--goal-by", "pose"]) == 0
     text = capsys.readouterr().out
-    assert f"planning to (5, 5) reached the goal in {int(2 * share)} of 2 runs" in text
+    assert f"planning to (5, 5) by the simulator's pose (diagnostic) reached the goal in {int(2 * share)} of 2 runs" in text
 
 
 def test_sopta_plan_refuses_a_goal_outside_the_free_space(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
-    assert main(["plan", str(trained), "--goal", "1,1"]) == 2
+    assert main(["plan", str(trained), "--goal", "1,1", "--goal-by", "pose"]) == 2
     assert "goal" in capsys.readouterr().err
-    assert main(["plan", str(trained), "--goal", "nine,5"]) == 2
+    assert main(["plan", str(trained), "--goal", "nine,5", "--goal-by", "pose"]) == 2
     assert "expected X,Y" in capsys.readouterr().err
+    assert main(["plan", str(trained), "--goal-scan", "1,1"]) == 2
+    assert "outside the free space" in capsys.readouterr().err
+    assert main(["plan", str(trained), "--goal-odometry", "0,-3"]) == 2
+    assert "goal (1, 2)" in capsys.readouterr().err  # (0, -3) from the start (1, 5)
 
 
 CORRIDOR = """\
@@ -228,9 +232,12 @@ def test_sopta_plan_says_when_a_world_cannot_move_its_goal(tmp_path: Path, capsy
     out = tmp_path / "out"
     run_experiment(load_experiment(config, []), out, quiet=True)
     assert (out / "conditions" / "default" / "run-0" / "causal_map.npz").is_file()
-    assert main(["plan", str(out), "--goal", "3,0"]) == 2
+    assert main(["plan", str(out), "--goal", "3,0", "--goal-by", "pose"]) == 2
     err = capsys.readouterr().err
     assert "sopta plan --goal: world 'corridor': FakeWorld cannot move its goal" in err
+    assert main(["plan", str(out), "--goal-odometry", "3,0"]) == 2
+    err = capsys.readouterr().err
+    assert "sopta plan --goal-odometry: world 'corridor': FakeWorld cannot move its goal" in err
     assert "Traceback" not in err
 
 
@@ -269,3 +276,77 @@ def test_greedy_episodes_during_training_change_no_training_number(tmp_path: Pat
         assert curve["first_goal_episode"] == first
         during = curved["conditions"][condition]["greedy_during_training"]
         assert during["every"] == 4 and during["runs_reaching_goal"] == float(first is not None)
+
+
+# -- goals the robot can know, on the reliable-edge planner --------------------------------------
+def test_sopta_plan_to_an_odometry_goal_and_a_scan_goal(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    for flag, value in (("--goal-odometry", "4,0"), ("--goal-scan", "5,5")):
+        assert main(["plan", str(trained), flag, value, "--json"]) == 0
+        report = json.loads(capsys.readouterr().out)
+        assert report["goal_by"] == flag[len("--goal-") :]
+        assert report["planner"]["reliable_edges"] and report["planner"]["threshold"] == 0.7
+        entry = report["conditions"]["options"]
+        for run in entry["runs"]:
+            assert run["reached_goal"] == (run["steps"] < 2000 and not run["stuck"])
+            assert run["destinations"] and 0 <= run["start_node"] < run["nodes"]
+            # a failed prediction is a decision: there are no more of them than decisions,
+            # and the planner replanned after each
+            assert run["prediction_failures"] <= run["decisions"]
+            assert run["replans"] >= run["prediction_failures"]
+            assert run["fallback_decisions"] <= run["decisions"]
+        pooled = entry["pooled"]
+        assert pooled["reached_goal"] == sum(r["reached_goal"] for r in entry["runs"]) / 2
+        assert pooled["runs_with_a_plan"] == sum(r["expected_steps"] is not None for r in entry["runs"])
+    # the odometry goal (4, 0) is (5, 5) in the map: the start is (1, 5) heading along x
+    assert main(["plan", str(trained), "--goal-odometry", "4,0"]) == 0
+    assert "planning to odometry (4, 0) reached the goal in" in capsys.readouterr().out
+
+
+def test_sopta_plan_asks_how_the_robot_knows_the_goal(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    assert main(["plan", str(trained), "--goal", "5,5"]) == 2
+    err = capsys.readouterr().err
+    assert "--goal-by pose" in err and "--goal-scan" in err
+    assert main(["plan", str(trained), "--goal-scan", "5,5", "--goal-odometry", "4,0"]) == 2
+    assert "give the goal one way" in capsys.readouterr().err
+
+
+def test_a_run_saves_its_arrival_memory_and_place_model_and_plan_reads_them(
+    tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+) -> None:
+    """Over places (agent.places) with the motor's noise on: the fitted place model is saved
+    with the run, listed in its checksums, read again by sopta plan (over places) and sopta
+    inspect."""
+    out = tmp_path / "places"
+    overrides = [
+        "runs=1",
+        "episodes=6",
+        "agent.explorer.steps=3000",
+        "agent.explorer.min_coverage=0.0",
+        "agent.places={type: history}",
+        "agent.place_exploration_episodes=3",
+        "agent.world.max_steps=600",
+        "runner.workers=1",
+    ]
+    config = Path(__file__).resolve().parents[1] / "configs" / "sopta.yaml"
+    assert main(["run", str(config), *overrides, "--conditions", "options", "--out", str(out)]) == 0
+    capsys.readouterr()
+    run_dir = out / "conditions" / "options" / "run-0"
+    result = json.loads((run_dir / "result.json").read_text())
+    assert {"memory.npz", "places.npz"} <= set(result["files"])
+    from sopta._runtime.memory import ArrivalMemory
+    from sopta_plugins.history_places import HistoryPlaces
+
+    places = HistoryPlaces.load(run_dir / "places.npz")
+    memory = ArrivalMemory.load(run_dir / "memory.npz")
+    assert memory.n_states == places.n_places
+    assert main(["plan", str(out), "--goal-odometry", "4,0", "--condition", "options", "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)["conditions"]["options"]["runs"][0]
+    assert run["decisions"] >= 1
+    assert main(["inspect", str(out), "--json"]) == 0
+    inspected = json.loads(capsys.readouterr().out)["conditions"]["options"]["runs"][0]
+    assert inspected["places"]["model"] == "history"
+    assert inspected["places"]["n_places"] == places.n_places
+    assert inspected["places"]["arrivals"] == memory.arrivals
+    # a damaged place model fails the run's checksums: plan does not read it
+    (run_dir / "places.npz").write_bytes(b"damaged")
+    assert main(["plan", str(out), "--goal-odometry", "4,0", "--condition", "options"]) == 2

@@ -17,7 +17,13 @@ import numpy as np
 from .._analysis.diagnostics import goal_share_per_block, greedy_loop, option_statistics
 from .._base.errors import SoptaError
 from .._config.registry import Registry, get_registry
-from .._experiment.jobs import load_causal_map
+from .._experiment.jobs import (
+    MEMORY_FILE,
+    PLACES_FILE,
+    load_causal_map,
+    load_memory,
+    load_places,
+)
 from .._experiment.store import ResultsStore, finite_json, read_json
 
 __all__ = ["inspect_cli", "inspect_store"]
@@ -79,6 +85,7 @@ def _inspect_run(
             "ret": float(greedy["ret"]),
             "loop": loop,
         }
+    record["places"] = _saved_places(store, registry, condition, run)
     map_file = store.run_dir(condition, run) / "causal_map.npz"
     if map_file.is_file():
         causal_map = load_causal_map(registry, map_file)
@@ -93,6 +100,35 @@ def _inspect_run(
             "pairs": stats.pairs,
         }
     return record
+
+
+def _saved_places(
+    store: ResultsStore, registry: Registry, condition: str, run: int
+) -> dict[str, Any] | None:
+    """The run's saved place model (``places.npz``) and arrival memory (``memory.npz``),
+    loaded: which model, how many places it can name, how many arrivals the robot recorded
+    (None: neither was saved)."""
+    run_dir = store.run_dir(condition, run)
+    places_file, memory_file = run_dir / PLACES_FILE, run_dir / MEMORY_FILE
+    if not places_file.is_file() and not memory_file.is_file():
+        return None
+    saved: dict[str, Any] = {"model": None, "n_places": None, "arrivals": None}
+    if places_file.is_file():
+        agent = store.read_experiment()["config"]["conditions_resolved"][condition]
+        name = (agent.get("places") or {}).get("type")
+        if name is None:
+            raise SoptaError(f"{places_file}: condition {condition!r} names no place model")
+        model = load_places(registry, name, places_file)
+        saved.update(model=name, n_places=int(model.n_places))
+    if memory_file.is_file():
+        memory = load_memory(memory_file)
+        _, _, end, _, _ = memory.table()
+        saved.update(
+            arrivals=memory.arrivals,
+            arrivals_at_goal=int((end == memory.goal_node).sum()),
+            states_reached=int(len(np.unique(end[end < memory.goal_node]))),
+        )
+    return saved
 
 
 def _degrees(radians: float | None) -> float | None:
@@ -210,6 +246,14 @@ def format_inspection(report: dict[str, Any]) -> str:
                 f"  held-out log-likelihood of the next view per execution: "
                 f"{_num(pooled['view_loglik'], '.3f')} (first-order winner counts: "
                 f"{_num(pooled['view_loglik_winner'], '.3f')})"
+            )
+        saved = [r["places"] for r in condition["runs"] if r.get("places")]
+        models = sorted({str(p["model"]) for p in saved if p["model"] is not None})
+        if models:
+            sizes = sorted({int(p["n_places"]) for p in saved if p["n_places"] is not None})
+            lines.append(
+                f"  saved place model: {', '.join(models)} in {len(saved)} runs, "
+                f"{'/'.join(str(n) for n in sizes)} places"
             )
         lines.append(
             "  run  set  goal share per block        greedy                        self-loops  top "

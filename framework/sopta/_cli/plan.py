@@ -127,7 +127,7 @@ def _agent_for_run(
                 "run saved no place model (its plugin cannot save, or the run was written by "
                 "an older sopta), so its map's places cannot be recognised again"
             )
-        built.places = load_places(registry, agent_config, path)
+        built.places = load_places(registry, agent_config.places.type, path)
     return built, agent_config, seeds
 
 

@@ -26,6 +26,7 @@ from .._experiment.jobs import (
     feature_hash,
     feature_set_of,
     fit_law,
+    fit_places,
     law_key,
     laws_to_fit,
     recorder_for,
@@ -39,6 +40,7 @@ __all__ = [
     "OBSERVATIONS",
     "ActivationsObservation",
     "OptionsEnv",
+    "PlaceObservation",
     "StateObservation",
     "WinnerObservation",
 ]
@@ -48,9 +50,8 @@ class StateObservation(ABC):
     """What the env shows of the learned state after each option: a space and a value.
 
     The hook for further levels of the Spatial Semantic Hierarchy: the topological level's
-    *place* will be one more subclass (``Discrete(n_places)``, the place of ``ctx.winner``)
-    named in :data:`OBSERVATIONS`; until then an instance of any subclass may be passed as
-    ``OptionsEnv(..., observation=MyObservation())``.
+    *place* is one more subclass (:class:`PlaceObservation`), and an instance of any subclass
+    may be passed as ``OptionsEnv(..., observation=MyObservation())``.
     """
 
     #: the name ``OptionsEnv(observation=...)`` accepts
@@ -63,6 +64,11 @@ class StateObservation(ABC):
     @abstractmethod
     def observe(self, agent: Agent, ctx: OptionContext) -> Any:
         """The observation at ``ctx``'s current sensation (a fresh object each call)."""
+
+    def observe_state(self, agent: Agent, ctx: OptionContext, state: int) -> Any:
+        """The observation where the learner's state is ``state`` (the winner, or the place
+        of the condition's place model). Default: :meth:`observe`."""
+        return self.observe(agent, ctx)
 
 
 class WinnerObservation(StateObservation):
@@ -107,10 +113,33 @@ class ActivationsObservation(StateObservation):
         return activations.astype(np.float32)
 
 
+class PlaceObservation(StateObservation):
+    """The place: the topological level's state (``agent.places``, the condition's place
+    model, fitted as ``sopta run`` fits it), ``Discrete(n_places)``, an ``np.int64``. The
+    default observation of a condition with a place model."""
+
+    name = "place"
+
+    def space(self, agent: Agent) -> spaces.Space[Any]:
+        if agent.places is None:
+            raise ConfigError(
+                "options env: observation 'place' needs a condition with a place model "
+                "(agent.places)"
+            )
+        return spaces.Discrete(agent.places.n_places)
+
+    def observe(self, agent: Agent, ctx: OptionContext) -> Any:
+        raise SoptaError("PlaceObservation: the place is the env's (observe_state)")
+
+    def observe_state(self, agent: Agent, ctx: OptionContext, state: int) -> Any:
+        return np.int64(state)
+
+
 #: the observations ``OptionsEnv(observation=NAME)`` knows
 OBSERVATIONS: dict[str, type[StateObservation]] = {
     WinnerObservation.name: WinnerObservation,
     ActivationsObservation.name: ActivationsObservation,
+    PlaceObservation.name: PlaceObservation,
 }
 
 
@@ -146,7 +175,9 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         seed: the experiment's seed (default: the config's ``seed``).
         run: which run's features (seeds depend on (seed, run) as in ``sopta run``).
         overrides: ``key=value`` overrides, as on ``sopta run``'s command line.
-        observation: ``"winner"``, ``"activations"`` or a :class:`StateObservation`.
+        observation: ``"winner"``, ``"activations"``, ``"place"`` or a
+            :class:`StateObservation` (default: ``"place"`` where the condition has a place
+            model, ``agent.places``, else ``"winner"``).
         render_mode: None or ``"rgb_array"`` (for worlds that implement ``World.draw``).
         registry: where the config's plugins are looked up (default: the installed ones).
 
@@ -165,7 +196,10 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
     ``reset(seed=...)`` seeds the episode's draws; without a seed the episodes draw from one
     generator seeded as ``sopta run`` seeds the run's training episodes, so the same config
     and seed give the same numbers. ``options`` may hold ``random_start`` (bool). A causal map
-    in the config is not recorded. With ``train_features_during_task`` the map keeps learning
+    in the config is not recorded. A condition with a place model (``agent.places``) is
+    honoured as ``sopta run`` runs it: the model is fitted on the same exploration of random
+    options, the learner's state (the observation ``"place"``, the initiation rules and the
+    action masks) is its place, and ``info`` adds ``place`` and ``view`` (the winner). With ``train_features_during_task`` the map keeps learning
     as the env runs, so an episode is not repeatable from its seed alone.
     """
 
@@ -179,7 +213,7 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         seed: int | None = None,
         run: int = 0,
         overrides: tuple[str, ...] | list[str] = (),
-        observation: str | StateObservation = "winner",
+        observation: str | StateObservation | None = None,
         render_mode: str | None = None,
         registry: Registry | None = None,
     ) -> None:
@@ -193,6 +227,8 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         #: ``evaluation``)
         self.seeds = seeds = seeds_for(base_seed, run)
         self.agent = self._assemble(experiment, self.condition, base_seed, run, seeds)
+        if observation is None:
+            observation = "place" if self.agent.places is not None else "winner"
         self.observation_kind = _observation(observation, where)
         self.metadata = {
             **type(self).metadata,
@@ -212,6 +248,8 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         self._np_random = np.random.default_rng(seeds["world"])
         self._where = where
         self._ctx: OptionContext | None = None
+        #: the learner's state now: the winner, or the place model's place
+        self._here = 0
 
     @staticmethod
     def _assemble(
@@ -254,6 +292,8 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
                         saved[key] = Path(tmp) / f"law-{key}.npz"
                         fitted.save(saved[key])
                     law.load(saved[key])
+        # the topological level, fitted as the run's task job fits it (same seeds)
+        fit_places(agent, agent_config, seeds)
         return agent
 
     # -- the SMDP --------------------------------------------------------------------------
@@ -275,8 +315,11 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         )
         for rule in agent.initiation:
             rule.reset()
+        self._here = agent.locate(ctx)
         info = {"action_mask": self.action_masks(), "pose": agent.world.pose}
-        return self.observation_kind.observe(agent, ctx), info
+        if agent.places is not None:
+            info.update(place=self._here, view=ctx.winner)
+        return self.observation_kind.observe_state(agent, ctx, self._here), info
 
     def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
         ctx = self._ctx
@@ -293,8 +336,9 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         self.agent.options[option].execute(ctx)
         if ctx.steps == 0:
             raise SoptaError(f"option {self.option_names[option]!r} ended without taking a step")
+        before, self._here = self._here, self.agent.locate(ctx, option)
         for rule in self.agent.initiation:
-            rule.update(ctx.start_winner, option, ctx.winner)
+            rule.update(before, option, self._here)
         info = {
             "duration": ctx.steps,
             "option": self.option_names[option],
@@ -304,8 +348,10 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
             "collisions": ctx.collisions,
             "pose": self.agent.world.pose,
         }
+        if self.agent.places is not None:
+            info.update(place=self._here, view=ctx.winner)
         return (
-            self.observation_kind.observe(self.agent, ctx),
+            self.observation_kind.observe_state(self.agent, ctx, self._here),
             float(ctx.reward),
             bool(ctx.terminated),
             bool(ctx.truncated),
@@ -317,7 +363,7 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         n = len(self.agent.options)
         if self._ctx is None:
             return np.ones(n, dtype=bool)
-        offered = self.agent.offered(self._ctx.winner)
+        offered = self.agent.offered(self._here)
         return np.ones(n, dtype=bool) if offered is None else offered.astype(bool, copy=True)
 
     def render(self) -> np.ndarray | None:  # type: ignore[override]

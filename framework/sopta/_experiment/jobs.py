@@ -545,9 +545,9 @@ def saves_places(places: PlaceModel) -> bool:
     return type(places).save is not PlaceModel.save
 
 
-def load_places(registry: Registry, agent_config: Any, path: Path) -> PlaceModel:
-    """Load a run's saved place model with the loader of the plugin the config names."""
-    name = agent_config.places.type
+def load_places(registry: Registry, name: str, path: Path) -> PlaceModel:
+    """Load a run's saved place model with the loader of plugin ``name`` (the config's
+    ``agent.places.type``)."""
     component = registry.get("place_model", name)
     if component.spec.load is None:
         raise SoptaError(f"{path}: place model {name!r} cannot be loaded (its plugin has no loader)")
