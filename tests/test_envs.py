@@ -422,3 +422,26 @@ def test_the_comparison_script_gives_both_learners_the_same_primitive_budget(
     # one option
     assert sarsa["steps"] <= dqn["steps"] < sarsa["steps"] + 300
     assert "| SB3 DQN | 1 |" in script.table(result["rows"])
+
+
+def test_options_env_honours_the_conditions_place_model() -> None:
+    """With agent.places the env's state is the place, fitted as sopta run fits it: the
+    observation is Discrete(n_places), the masks and rules are over places, and info says
+    the place and the view."""
+    overrides = (
+        *SHORT,
+        "agent.places={type: history}",
+        "agent.place_exploration_episodes=2",
+        "agent.world.max_steps=300",
+    )
+    env = OptionsEnv(SOPTA_YAML, condition="options", overrides=overrides)
+    places = env.agent.places
+    assert places is not None and env.observation_kind.name == "place"
+    assert env.observation_space == gymnasium.spaces.Discrete(places.n_places)
+    assert places.n_places != env.agent.features.max_units  # the places, not the views
+    observation, info = env.reset(seed=0)
+    assert observation == info["place"] and 0 <= info["view"] < env.agent.features.max_units
+    observation, _, _, _, info = env.step(0)
+    assert observation == info["place"] and env.observation_space.contains(observation)
+    with pytest.raises(sopta.ConfigError, match="place model"):
+        OptionsEnv(SOPTA_YAML, condition="options", overrides=SHORT, observation="place")

@@ -25,7 +25,9 @@ from sopta._runtime.memory import ArrivalMemory
 from sopta.testing import FakeFeatureLearner, FakeWorld
 
 
-def _table(rows: list[tuple[int, int, int, int, int]], n_nodes: int, n_options: int = 2) -> EdgeTable:
+def _table(
+    rows: list[tuple[int, int, int, int, int]], n_nodes: int, n_options: int = 2
+) -> EdgeTable:
     """rows: (node, option, next node, executions, steps each)."""
     counts = np.zeros((n_nodes, n_options, n_nodes))
     steps = np.zeros((n_nodes, n_options, n_nodes))
@@ -146,7 +148,7 @@ def test_the_memory_round_trips_and_refuses_a_foreign_file(tmp_path: Path) -> No
     np.testing.assert_array_equal(memory.scans(1), again.scans(1))
     np.testing.assert_array_equal(memory.scan_odometry(1), again.scan_odometry(1))
     (tmp_path / "bad.npz").write_bytes(b"not a state file")
-    with pytest.raises(SoptaError, match="bad.npz"):
+    with pytest.raises(SoptaError, match=r"bad\.npz"):
         ArrivalMemory.load(tmp_path / "bad.npz")
 
 
@@ -198,7 +200,7 @@ def test_a_scan_goal_is_the_node_of_the_recorded_view_that_matches_it_best() -> 
         scan_goal(memory, nodes, np.ones((1, 5)))
 
 
-# -- homing -----------------------------------------------------------------------------------------
+# -- homing ------------------------------------------------------------------------------------
 def _corridor(x: float, goal: int = 100) -> OptionContext:
     """An episode of the kit's corridor world from ``x`` (its goal at ``goal``)."""
     world = FakeWorld(length=10, goal=goal, max_steps=500)

@@ -196,7 +196,10 @@ def test_sopta_plan_runs_a_planned_episode_per_run_in_the_real_world(trained: Pa
     assert entry["pooled"]["reached_goal"] == share
     assert main(["plan", str(trained), "--goal", "5,5", "--goal-by", "pose"]) == 0
     text = capsys.readouterr().out
-    assert f"planning to (5, 5) by the simulator's pose (diagnostic) reached the goal in {int(2 * share)} of 2 runs" in text
+    assert (
+        "planning to (5, 5) by the simulator's pose (diagnostic) reached the goal in "
+        f"{int(2 * share)} of 2 runs" in text
+    )
 
 
 def test_sopta_plan_refuses_a_goal_outside_the_free_space(trained: Path, capsys) -> None:  # type: ignore[no-untyped-def]
@@ -296,7 +299,9 @@ def test_sopta_plan_to_an_odometry_goal_and_a_scan_goal(trained: Path, capsys) -
             assert run["fallback_decisions"] <= run["decisions"]
         pooled = entry["pooled"]
         assert pooled["reached_goal"] == sum(r["reached_goal"] for r in entry["runs"]) / 2
-        assert pooled["runs_with_a_plan"] == sum(r["expected_steps"] is not None for r in entry["runs"])
+        assert pooled["runs_with_a_plan"] == sum(
+            r["expected_steps"] is not None for r in entry["runs"]
+        )
     # the odometry goal (4, 0) is (5, 5) in the map: the start is (1, 5) heading along x
     assert main(["plan", str(trained), "--goal-odometry", "4,0"]) == 0
     assert "planning to odometry (4, 0) reached the goal in" in capsys.readouterr().out
@@ -311,7 +316,8 @@ def test_sopta_plan_asks_how_the_robot_knows_the_goal(trained: Path, capsys) -> 
 
 
 def test_a_run_saves_its_arrival_memory_and_place_model_and_plan_reads_them(
-    tmp_path: Path, capsys  # type: ignore[no-untyped-def]
+    tmp_path: Path,
+    capsys,  # type: ignore[no-untyped-def]
 ) -> None:
     """Over places (agent.places) with the motor's noise on: the fitted place model is saved
     with the run, listed in its checksums, read again by sopta plan (over places) and sopta
@@ -339,7 +345,9 @@ def test_a_run_saves_its_arrival_memory_and_place_model_and_plan_reads_them(
     places = HistoryPlaces.load(run_dir / "places.npz")
     memory = ArrivalMemory.load(run_dir / "memory.npz")
     assert memory.n_states == places.n_places
-    assert main(["plan", str(out), "--goal-odometry", "4,0", "--condition", "options", "--json"]) == 0
+    assert (
+        main(["plan", str(out), "--goal-odometry", "4,0", "--condition", "options", "--json"]) == 0
+    )
     run = json.loads(capsys.readouterr().out)["conditions"]["options"]["runs"][0]
     assert run["decisions"] >= 1
     assert main(["inspect", str(out), "--json"]) == 0

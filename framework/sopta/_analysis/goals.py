@@ -75,8 +75,7 @@ def scan_goal(
             continue
         if scans.shape[1] != goals.shape[1]:
             raise SoptaError(
-                f"goal scan: {goals.shape[1]} beams, but the run recorded views of "
-                f"{scans.shape[1]}"
+                f"goal scan: {goals.shape[1]} beams, but the run recorded views of {scans.shape[1]}"
             )
         rms = _rms(scans, goals)
         k = int(np.argmin(rms))

@@ -85,13 +85,11 @@ class StateNodes:
     def __init__(self, memory: ArrivalMemory) -> None:
         self.n_nodes = memory.n_states + 1
         self.goal_node = memory.n_states
-        _, _, end, _, odometry = memory.table()
+        _, _, end, _, _ = memory.table()
         #: the node of every recorded arrival
         self.rows = end
 
-    def locate(
-        self, state: int, odometry: FloatArray, usable: np.ndarray | None = None
-    ) -> int:
+    def locate(self, state: int, odometry: FloatArray, usable: np.ndarray | None = None) -> int:
         """The node of the robot at ``state`` with odometry ``odometry`` (-1 where it is
         not ``usable``)."""
         if not 0 <= state < self.goal_node or (usable is not None and not usable[state]):
@@ -126,7 +124,11 @@ class OdometryNodes:
         self.goal_node = n_places
         self.n_nodes = n_places + 1
         self.state = unique[order[:n_places], 0]
-        self._index = {tuple(int(v) for v in unique[k]): int(renumber[k]) for k in range(len(unique)) if places[k]}
+        self._index = {
+            tuple(int(v) for v in unique[k]): int(renumber[k])
+            for k in range(len(unique))
+            if places[k]
+        }
         total = np.zeros((self.n_nodes, 2))
         number = np.zeros(self.n_nodes)
         np.add.at(total, self.rows, odometry[:, :2])
@@ -134,16 +136,16 @@ class OdometryNodes:
         #: the mean odometry (x, y) of each node's arrivals
         self.centres = total / np.maximum(number, 1.0)[:, None]
 
-    def locate(
-        self, state: int, odometry: FloatArray, usable: np.ndarray | None = None
-    ) -> int:
+    def locate(self, state: int, odometry: FloatArray, usable: np.ndarray | None = None) -> int:
         """The node of ``state`` at ``odometry``: its cell's, else the nearest of the state's
         nodes (of any state's where it has none), among ``usable`` nodes when given."""
         x, y = (int(v) for v in np.floor(np.asarray(odometry[:2]) / self.cell))
         node = self._index.get((int(state), x, y))
         if node is not None and (usable is None or usable[node]):
             return node
-        allowed = np.ones(self.goal_node, dtype=bool) if usable is None else usable[: self.goal_node]
+        allowed = (
+            np.ones(self.goal_node, dtype=bool) if usable is None else usable[: self.goal_node]
+        )
         same = np.flatnonzero((self.state == state) & allowed)
         pool = same if len(same) else np.flatnonzero(allowed)
         if len(pool) == 0:
@@ -158,7 +160,7 @@ Nodes = StateNodes | OdometryNodes
 def edge_table(memory: ArrivalMemory, nodes: Nodes) -> EdgeTable:
     """The edges between ``nodes`` that the memory's episodes took: each arrival after the
     first of its episode is an execution from the node of the arrival before it."""
-    start, option, end, steps, _ = memory.table()
+    _, option, _, steps, _ = memory.table()
     node = nodes.rows
     n, m = nodes.n_nodes, memory.n_options
     counts = np.zeros((n, m, n))
@@ -266,8 +268,10 @@ class ReliableEdgePlanner:
     @property
     def reliable(self) -> np.ndarray:
         """The kept edges: success >= threshold and tried >= min_tries times in the map."""
-        return (self.target >= 0) & (self._total >= self.min_tries) & (
-            self.success >= self.threshold - 1e-12
+        return (
+            (self.target >= 0)
+            & (self._total >= self.min_tries)
+            & (self.success >= self.threshold - 1e-12)
         )
 
     def edge_cost(self) -> FloatArray:
@@ -360,7 +364,9 @@ class ReliableEdgePlanner:
     def _leave(self, node: int, offered: np.ndarray | None) -> int:
         """At a destination's look-alike: the most reliable edge to another node (replanning
         from there leads back to the destination, perhaps to the right one of them)."""
-        row = np.where((self.target[node] >= 0) & (self.target[node] != node), self.success[node], -1.0)
+        row = np.where(
+            (self.target[node] >= 0) & (self.target[node] != node), self.success[node], -1.0
+        )
         if offered is not None:
             row = np.where(offered, row, -1.0)
         return int(np.argmax(row)) if row.max() >= 0.0 else -1
@@ -468,7 +474,9 @@ def odometry_distance(goal: FloatArray, lead: float) -> Callable[[OptionContext]
 
     def cost(ctx: OptionContext) -> float:
         x, y, theta = (float(v) for v in ctx.odometry[:3])
-        return float(np.hypot(x + lead * np.cos(theta) - target[0], y + lead * np.sin(theta) - target[1]))
+        return float(
+            np.hypot(x + lead * np.cos(theta) - target[0], y + lead * np.sin(theta) - target[1])
+        )
 
     return cost
 

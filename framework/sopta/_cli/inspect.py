@@ -126,7 +126,7 @@ def _saved_places(
         saved.update(
             arrivals=memory.arrivals,
             arrivals_at_goal=int((end == memory.goal_node).sum()),
-            states_reached=int(len(np.unique(end[end < memory.goal_node]))),
+            states_reached=len(np.unique(end[end < memory.goal_node])),
         )
     return saved
 

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from .._analysis.goals import KnownGoal, odometry_goal, scan_goal
+from .._analysis.goals import odometry_goal, scan_goal
 from .._analysis.navigation import (
     OdometryNodes,
     ReliableEdgePlanner,
@@ -182,8 +182,7 @@ def plan_run(
     memory = load_memory(memory_path)
     if memory.n_states != causal_map.n_states:
         raise SoptaError(
-            f"{memory_path}: {memory.n_states} states, but the causal map has "
-            f"{causal_map.n_states}"
+            f"{memory_path}: {memory.n_states} states, but the causal map has {causal_map.n_states}"
         )
     nodes = (
         StateNodes(memory)
@@ -388,9 +387,7 @@ def goal_request(
         raise SoptaError("sopta plan: --goal-by goes with --goal X,Y only")
     if goal_scan is not None:
         values = _point(goal_scan, "--goal-scan", heading=True)
-        return GoalRequest(
-            "scan", (values[0], values[1]), values[2] if len(values) == 3 else None
-        )
+        return GoalRequest("scan", (values[0], values[1]), values[2] if len(values) == 3 else None)
     assert goal_odometry is not None
     x, y = _point(goal_odometry, "--goal-odometry")
     return GoalRequest("odometry", (x, y))

@@ -199,8 +199,9 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
     in the config is not recorded. A condition with a place model (``agent.places``) is
     honoured as ``sopta run`` runs it: the model is fitted on the same exploration of random
     options, the learner's state (the observation ``"place"``, the initiation rules and the
-    action masks) is its place, and ``info`` adds ``place`` and ``view`` (the winner). With ``train_features_during_task`` the map keeps learning
-    as the env runs, so an episode is not repeatable from its seed alone.
+    action masks) is its place, and ``info`` adds ``place`` and ``view`` (the winner). With
+    ``train_features_during_task`` the map keeps learning as the env runs, so an episode is not
+    repeatable from its seed alone.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 - Gymnasium's API
@@ -316,7 +317,7 @@ class OptionsEnv(gymnasium.Env[Any, np.int64]):
         for rule in agent.initiation:
             rule.reset()
         self._here = agent.locate(ctx)
-        info = {"action_mask": self.action_masks(), "pose": agent.world.pose}
+        info: dict[str, Any] = {"action_mask": self.action_masks(), "pose": agent.world.pose}
         if agent.places is not None:
             info.update(place=self._here, view=ctx.winner)
         return self.observation_kind.observe_state(agent, ctx, self._here), info

@@ -550,7 +550,9 @@ def load_places(registry: Registry, name: str, path: Path) -> PlaceModel:
     ``agent.places.type``)."""
     component = registry.get("place_model", name)
     if component.spec.load is None:
-        raise SoptaError(f"{path}: place model {name!r} cannot be loaded (its plugin has no loader)")
+        raise SoptaError(
+            f"{path}: place model {name!r} cannot be loaded (its plugin has no loader)"
+        )
     places = component.spec.load(path)
     if not isinstance(places, PlaceModel):
         raise SoptaError(f"{path}: loading did not give a sopta.PlaceModel")

@@ -24,6 +24,7 @@ from .interfaces import (
     State,
     World,
 )
+from .memory import ArrivalMemory
 from .options import (
     ControlLawOption,
     InitiationRule,
@@ -31,7 +32,6 @@ from .options import (
     Option,
     OptionContext,
 )
-from .memory import ArrivalMemory
 from .places import PlaceModel, ViewEpisode
 
 __all__ = ["Agent", "EpisodeRecord", "explore_views", "learned_laws", "run_episode"]
@@ -275,7 +275,12 @@ def run_episode(
             buffer.add(action, here, ctx)
         if memory is not None:
             memory.arrive(
-                before, action, here, ctx.steps, ctx.odometry, ctx.observation,
+                before,
+                action,
+                here,
+                ctx.steps,
+                ctx.odometry,
+                ctx.observation,
                 at_goal=ctx.terminated,
             )
         if winners is not None:

@@ -217,7 +217,11 @@ class ArrivalMemory:
         if seen.shape != (n_states + 1,) or np.any(seen < 0):
             raise SoptaError(f"{path}: seen has shape {seen.shape}, expected ({n_states + 1},)")
         scans = arrays["scans"]
-        if scans.ndim != 3 or scans.shape[0] != n_states + 1 or scans.shape[1] not in (0, per_state):
+        if (
+            scans.ndim != 3
+            or scans.shape[0] != n_states + 1
+            or scans.shape[1] not in (0, per_state)
+        ):
             raise SoptaError(f"{path}: scans has shape {scans.shape}")
         memory._state = array("q", arrays["state"].astype(np.int64).tolist())
         memory._option = array("q", arrays["option"].astype(np.int64).tolist())
