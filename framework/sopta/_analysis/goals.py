@@ -59,15 +59,24 @@ def _rms(scans: FloatArray, goal_scans: FloatArray) -> FloatArray:
 
 
 def scan_goal(
-    memory: ArrivalMemory, nodes: Nodes, goal_scans: FloatArray, *, near_factor: float = 2.0
+    memory: ArrivalMemory,
+    nodes: Nodes,
+    goal_scans: FloatArray,
+    *,
+    near_factor: float = 2.0,
+    ambiguity: float = 0.25,
+    most: int = 8,
 ) -> KnownGoal:
-    """The node of the recorded view that best matches ``goal_scans`` (``(k, dim)``): the
-    state it was seen in, at the odometry where it was seen.
+    """The nodes of the recorded views that match ``goal_scans`` (``(k, dim)``) best: each
+    kept view belongs to the node of the state it was seen in, at the odometry where it was
+    seen; the destinations are the nodes whose best view is within ``1 + ambiguity`` times
+    the best match of all (look-alike places: the planner tries them in turn, cheapest first,
+    ruling out each where homing did not end the episode), at most ``most``.
 
     ``near``: the current view differs from the goal's by at most ``near_factor`` times the
-    best recorded match (or 0.1 m more, whichever is larger)."""
+    best match (or 0.1 m more, whichever is larger)."""
     goals = np.atleast_2d(np.asarray(goal_scans, dtype=np.float64))
-    best: tuple[float, int, int] | None = None  # (rms, memory node, kept scan)
+    per_node: dict[int, float] = {}
     per_state: dict[int, float] = {}
     for state in range(memory.n_states + 1):
         scans = memory.scans(state)
@@ -75,34 +84,39 @@ def scan_goal(
             continue
         if scans.shape[1] != goals.shape[1]:
             raise SoptaError(
-                f"goal scan: {goals.shape[1]} beams, but the run recorded views of {scans.shape[1]}"
+                f"goal scan: {goals.shape[1]} beams, but the run recorded views of "
+                f"{scans.shape[1]}"
             )
         rms = _rms(scans, goals)
-        k = int(np.argmin(rms))
-        per_state[state] = float(rms[k])
-        if best is None or rms[k] < best[0]:
-            best = (float(rms[k]), state, k)
-    if best is None:
+        per_state[state] = float(rms.min())
+        seen_at = memory.scan_odometry(state)
+        for k, value in enumerate(rms.tolist()):
+            node = (
+                nodes.goal_node
+                if state == memory.goal_node
+                else nodes.locate(state, seen_at[k])
+            )
+            if node >= 0 and value < per_node.get(node, np.inf):
+                per_node[node] = value
+    if not per_node:
         raise SoptaError("goal scan: the run's memory holds no recorded views to match")
-    match, state, k = best
-    if state == memory.goal_node:
-        node = nodes.goal_node
-    else:
-        node = nodes.locate(state, memory.scan_odometry(state)[k])
+    ranked = sorted(per_node.items(), key=lambda item: item[1])
+    match = ranked[0][1]
+    chosen = [n for n, d in ranked if d <= (1.0 + ambiguity) * match][:most]
     cost = scan_difference(goals)
     gate = max(near_factor * match, match + 0.1)
-    ranked = sorted(per_state.items(), key=lambda item: item[1])[:3]
+    best_state = min(per_state, key=lambda s: per_state[s])
     return KnownGoal(
         "scan",
-        (node,),
+        tuple(chosen),
         cost,
         lambda ctx: cost(ctx) <= gate,
         {
             "match_rms_m": match,
             "near_rms_m": gate,
-            "matched_state": int(state),
-            "matched_at_goal": bool(state == memory.goal_node),
-            "best_states": [[int(n), float(d)] for n, d in ranked],
+            "matched_state": int(best_state),
+            "matched_at_goal": bool(best_state == memory.goal_node),
+            "look_alikes": len(chosen),
         },
     )
 

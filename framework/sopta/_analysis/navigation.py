@@ -85,9 +85,10 @@ class StateNodes:
     def __init__(self, memory: ArrivalMemory) -> None:
         self.n_nodes = memory.n_states + 1
         self.goal_node = memory.n_states
-        _, _, end, _, _ = memory.table()
+        _, _, end, _, odometry = memory.table()
         #: the node of every recorded arrival
         self.rows = end
+        self.goal_centre = _goal_centre(end == memory.goal_node, odometry)
 
     def locate(self, state: int, odometry: FloatArray, usable: np.ndarray | None = None) -> int:
         """The node of the robot at ``state`` with odometry ``odometry`` (-1 where it is
@@ -135,6 +136,7 @@ class OdometryNodes:
         np.add.at(number, self.rows, 1.0)
         #: the mean odometry (x, y) of each node's arrivals
         self.centres = total / np.maximum(number, 1.0)[:, None]
+        self.goal_centre = _goal_centre(goal, odometry)
 
     def locate(self, state: int, odometry: FloatArray, usable: np.ndarray | None = None) -> int:
         """The node of ``state`` at ``odometry``: its cell's, else the nearest of the state's
@@ -155,6 +157,11 @@ class OdometryNodes:
 
 
 Nodes = StateNodes | OdometryNodes
+
+
+def _goal_centre(at_goal: np.ndarray, odometry: FloatArray) -> FloatArray | None:
+    """Where, in the odometry, the task's reward ended episodes (mean x, y; None: never)."""
+    return np.asarray(odometry[at_goal, :2].mean(axis=0)) if at_goal.any() else None
 
 
 def edge_table(memory: ArrivalMemory, nodes: Nodes) -> EdgeTable:
@@ -379,6 +386,16 @@ class ReliableEdgePlanner:
             return -1
         return int(np.argmin(row))
 
+    def rule_out(self, node: int) -> None:
+        """The goal is not at destination ``node`` (the robot homed there and the world did
+        not end the episode): plan to the other destinations from now on (while any is
+        left)."""
+        left = tuple(d for d in self.destinations if d != node)
+        if left and len(left) < len(self.destinations):
+            self.destinations = left
+            self.cost = self._plan(self.destinations)
+            self.replans += 1
+
     def observe(self, node: int, option: int, reached: int) -> bool:
         """``option`` from ``node`` ended in ``reached``: learn the edge's success; replan if
         the outcome differs from the plan. Returns whether the plan's prediction held."""
@@ -509,16 +526,20 @@ def navigate(
     planned_path = planner.path(start)
     decisions: list[Decision] = []
     homings: dict[int, int] = {}
+    start_destinations = planner.destinations
+    ruled_out: set[int] = set()
     homed_steps = 0
     stuck = False
     while not ctx.done:
         at_destination = here in planner.destinations
+        ruled_out.update(d for d in start_destinations if d not in planner.destinations)
         if at_destination and homings.get(here, 0) < max_homings and goal.near(ctx):
             homings[here] = homings.get(here, 0) + 1
             ctx.begin_option()
             homed_steps += homing.run(ctx)
             if ctx.done:
                 break
+            planner.rule_out(here)  # homed, and the world says this is not the goal
             if agent.places is None:
                 state = ctx.winner
             here = nodes.locate(state, ctx.odometry)
@@ -547,6 +568,15 @@ def navigate(
         left = state
         state = agent.locate(ctx, option)
         before, here = here, nodes.locate(state, ctx.odometry)
+        if (
+            planned == goal_node
+            and not ctx.terminated
+            and nodes.goal_centre is not None
+            and np.hypot(*(ctx.odometry[:2] - nodes.goal_centre)) <= 1.0
+        ):
+            # where the task's reward used to end episodes (the goal has moved): the robot
+            # knows the place by its odometry
+            here = goal_node
         reached = goal_node if ctx.terminated else here
         if not ctx.terminated:
             planner.observe(before, option, reached)
@@ -578,6 +608,7 @@ def navigate(
         "replans": planner.replans,
         "fallback_decisions": sum(d.fallback for d in decisions),
         "homings": sum(homings.values()),
+        "destinations_ruled_out": len(ruled_out),
         "homing_steps": homed_steps,
         "goal": goal.detail,
     }
