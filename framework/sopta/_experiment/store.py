@@ -16,6 +16,8 @@ Layout of DIR::
         policy.*                 the learner's final state
         greedy.json              the greedy evaluation episode, with its trajectory
         causal_map.npz           every option executed while learning (``sopta inspect``)
+        memory.npz               where, in odometry and view, each option ended (``sopta plan``)
+        places.npz               the fitted place model of a run over places
         result.json              written last: the run's numbers, the row count of
                                  episodes.csv and the sha256 of every file of the run
     conditions/<name>/.run-<r>.<attempt>/   a run being written (never read as a result)
