@@ -17,39 +17,15 @@ reward and termination judge arrival. The simulator's pose is not used.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import dataclass, field
-from typing import Any
-
 import numpy as np
 
 from .._base.errors import SoptaError
 from .._runtime.interfaces import FloatArray
 from .._runtime.memory import ArrivalMemory
 from .._runtime.options import OptionContext
-from .navigation import Nodes, odometry_distance, scan_difference
+from .navigation import KnownGoal, Nodes, odometry_distance, scan_difference
 
 __all__ = ["KnownGoal", "odometry_goal", "scan_goal"]
-
-
-@dataclass(frozen=True)
-class KnownGoal:
-    """A goal as the robot knows it.
-
-    Attributes:
-        kind: ``"scan"`` or ``"odometry"``.
-        destinations: the nodes where it is (a state, or the memory's GOAL node).
-        cost: what homing descends (sensed from the context).
-        near: the robot's own test, in a destination, that it is at the goal's one and not at
-            a look-alike elsewhere (homing starts only then).
-        detail: what the choice of destinations measured (JSON-able).
-    """
-
-    kind: str
-    destinations: tuple[int, ...]
-    cost: Callable[[OptionContext], float]
-    near: Callable[[OptionContext], bool]
-    detail: dict[str, Any] = field(default_factory=dict)
 
 
 def _rms(scans: FloatArray, goal_scans: FloatArray) -> FloatArray:
@@ -84,18 +60,13 @@ def scan_goal(
             continue
         if scans.shape[1] != goals.shape[1]:
             raise SoptaError(
-                f"goal scan: {goals.shape[1]} beams, but the run recorded views of "
-                f"{scans.shape[1]}"
+                f"goal scan: {goals.shape[1]} beams, but the run recorded views of {scans.shape[1]}"
             )
         rms = _rms(scans, goals)
         per_state[state] = float(rms.min())
         seen_at = memory.scan_odometry(state)
         for k, value in enumerate(rms.tolist()):
-            node = (
-                nodes.goal_node
-                if state == memory.goal_node
-                else nodes.locate(state, seen_at[k])
-            )
+            node = nodes.goal_node if state == memory.goal_node else nodes.locate(state, seen_at[k])
             if node >= 0 and value < per_node.get(node, np.inf):
                 per_node[node] = value
     if not per_node:

@@ -30,8 +30,8 @@ or a position in its odometry frame; the simulator's pose is a labelled diagnost
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -42,12 +42,10 @@ from .._runtime.memory import ArrivalMemory
 from .._runtime.options import OptionContext
 from .planning import _policy_iteration
 
-if TYPE_CHECKING:
-    from .goals import KnownGoal
-
 __all__ = [
     "EdgeTable",
     "Homing",
+    "KnownGoal",
     "OdometryNodes",
     "ReliableEdgePlanner",
     "StateNodes",
@@ -178,6 +176,26 @@ def edge_table(memory: ArrivalMemory, nodes: Nodes) -> EdgeTable:
     np.add.at(counts, (before, option[moved], node[moved]), 1.0)
     np.add.at(total, (before, option[moved], node[moved]), steps[moved].astype(np.float64))
     return EdgeTable(counts, total / np.maximum(counts, 1.0))
+
+
+@dataclass(frozen=True)
+class KnownGoal:
+    """A goal as the robot knows it.
+
+    Attributes:
+        kind: ``"scan"`` or ``"odometry"``.
+        destinations: the nodes where it is (a state, or the memory's GOAL node).
+        cost: what homing descends (sensed from the context).
+        near: the robot's own test, in a destination, that it is at the goal's one and not at
+            a look-alike elsewhere (homing starts only then).
+        detail: what the choice of destinations measured (JSON-able).
+    """
+
+    kind: str
+    destinations: tuple[int, ...]
+    cost: Callable[[OptionContext], float]
+    near: Callable[[OptionContext], bool]
+    detail: dict[str, Any] = field(default_factory=dict)
 
 
 @dataclass
