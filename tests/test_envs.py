@@ -332,8 +332,10 @@ def test_options_env_bad_arguments(tmp_path: Path) -> None:
         OptionsEnv(SOPTA_YAML, overrides=SHORT)
     with pytest.raises(sopta.ConfigError, match="no condition 'optoins'"):
         OptionsEnv(SOPTA_YAML, condition="optoins", overrides=SHORT)
-    with pytest.raises(sopta.ConfigError, match="observation must be one of winner, activations"):
-        OptionsEnv(SOPTA_YAML, condition="options", overrides=SHORT, observation="place")
+    with pytest.raises(
+        sopta.ConfigError, match="observation must be one of winner, activations, place"
+    ):
+        OptionsEnv(SOPTA_YAML, condition="options", overrides=SHORT, observation="plaec")
     with pytest.raises(sopta.ConfigError, match="run must be"):
         OptionsEnv(SOPTA_YAML, condition="options", overrides=SHORT, run=-1)
     bad = tmp_path / "bad.yaml"
