@@ -25,6 +25,7 @@ from .interfaces import (
     State,
     World,
 )
+from .memory import ArrivalMemory
 from .options import (
     ControlLawOption,
     InitiationRule,
@@ -76,6 +77,9 @@ class Agent:
     #: the episode loop: "auto" runs whole episodes compiled when every component has a
     #: compiled form (``sopta.compiled``; the same numbers), "off" always the Python loop
     compiled: str = "auto"
+    #: records where, in the robot's odometry, and with what view each option ended (None:
+    #: nothing is recorded; ``sopta plan`` navigates by it)
+    memory: ArrivalMemory | None = None
 
     def __post_init__(self) -> None:
         if self.n_features is None:
@@ -278,6 +282,9 @@ def run_episode(
     places = agent.places
     here = agent.locate(ctx)
     buffer = _TransitionBuffer(here) if learn and agent.causal_map is not None else None
+    memory = agent.memory if learn else None
+    if memory is not None:
+        memory.start(here, ctx.odometry, ctx.observation)
     rules = agent.initiation
     for rule in rules:
         rule.reset()
@@ -300,6 +307,16 @@ def run_episode(
         before, here = here, ctx.winner if places is None else agent.locate(ctx, action)
         if buffer is not None:
             buffer.add(action, here, ctx)
+        if memory is not None:
+            memory.arrive(
+                before,
+                action,
+                here,
+                ctx.steps,
+                ctx.odometry,
+                ctx.observation,
+                at_goal=ctx.terminated,
+            )
         if winners is not None:
             winners.append(ctx.winner)
         if seen is not None:

@@ -324,7 +324,16 @@ def episode_path(agent: Agent) -> dict[str, Any]:
     plan = _plan(agent)
     if isinstance(plan, NotCompiled):
         return {"path": "interpreted", "reason": plan.reason}
+    if agent.memory is not None:
+        return {"path": "interpreted", "reason": _MEMORY_IN_PYTHON}
     return {"path": "compiled", "reason": None}
+
+
+#: why a training episode that records the arrival memory takes the Python loop
+_MEMORY_IN_PYTHON = (
+    "the arrival memory (agent.memory: where, in odometry and view, options ended, for sopta "
+    "plan) is recorded in Python; the greedy episodes run compiled"
+)
 
 
 # -- the generated episode --------------------------------------------------------------------
@@ -671,6 +680,8 @@ def compiled_episode(
     was changed)."""
     plan = _plan(agent)
     if isinstance(plan, NotCompiled):
+        return None
+    if learn and agent.memory is not None:  # the memory is recorded by the Python loop only
         return None
 
     n_options = len(agent.options)
