@@ -305,6 +305,7 @@ PUBLIC = [
     "Learner",
     "Option",
     "OptionContext",
+    "OptionModel",
     "OptionTransitions",
     "Outcomes",
     "PlaceModel",

@@ -48,6 +48,7 @@ from ._runtime.interfaces import (
     Step,
     World,
 )
+from ._runtime.option_model import OptionModel
 from ._runtime.options import (
     ControlLaw,
     ControlLawOption,
@@ -85,6 +86,7 @@ __all__ = [
     "Learner",
     "Option",
     "OptionContext",
+    "OptionModel",
     "OptionTransitions",
     "Outcomes",
     "PlaceModel",
