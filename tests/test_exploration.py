@@ -138,7 +138,9 @@ def test_the_count_bonus_with_beta_zero_is_sarsa_lambda_itself() -> None:
     def run(learner: sopta.Learner) -> list[float]:
         world = FakeWorld(length=8)
         features = FakeFeatureLearner.for_world(world)
-        options = [sopta.PrimitiveOption(a, name) for a, name in enumerate(world.action_names)]
+        options: list[sopta.Option] = [
+            sopta.PrimitiveOption(a, name) for a, name in enumerate(world.action_names)
+        ]
         agent = sopta.Agent(world, features, learner, options)
         rng = np.random.default_rng(0)
         return [sopta.run_episode(agent, rng, episode=e).ret for e in range(15)]
@@ -155,7 +157,7 @@ def test_the_count_bonus_with_beta_zero_is_sarsa_lambda_itself() -> None:
 
 def test_the_count_bonus_refuses_an_unknown_or_recursive_inner_learner() -> None:
     context = sopta.BuildContext(seed=0, n_states=3, n_actions=2, n_features=0)
-    with pytest.raises(sopta.ConfigFieldError, match="inner.type"):
+    with pytest.raises(sopta.ConfigFieldError, match=r"inner\.type"):
         build_count_bonus(CountBonusConfig(inner={"type": "nonesuch"}), context)
     with pytest.raises(sopta.ConfigFieldError, match="wrap itself"):
         build_count_bonus(CountBonusConfig(inner={"type": "count_bonus"}), context)
@@ -222,7 +224,7 @@ def test_each_explorer_learns_the_tmaze_in_a_small_experiment(name: str, tmp_pat
         rows = list(csv.DictReader(handle))
     assert len(rows) == 12
     decisions = sum(int(row["decisions"]) for row in rows)
-    arrays, meta = sopta.load_state(run / "policy.npz", kind="learner", name=name)
+    arrays, _meta = sopta.load_state(run / "policy.npz", kind="learner", name=name)
     # the learner counted every option the runtime executed, from the same (R, k, s') stream
     tries = arrays["counts"] if name == "count_bonus" else arrays["model_tries"]
     assert int(tries.sum()) == decisions

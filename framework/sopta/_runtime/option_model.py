@@ -72,7 +72,9 @@ class OptionModel:
         )
 
     # -- recording ---------------------------------------------------------------------------
-    def record(self, state: int, option: int, reward: float, duration: int, next_state: int | None) -> None:
+    def record(
+        self, state: int, option: int, reward: float, duration: int, next_state: int | None
+    ) -> None:
         """Option ``option`` ran from ``state`` for ``duration`` steps and earned the discounted
         ``reward``; it ended in ``next_state`` (None: the episode ended with it)."""
         if not (0 <= state < self.n_states and 0 <= option < self.n_options):
@@ -196,7 +198,9 @@ class OptionModel:
         (no known way on); value iteration from 0, exact to 1e-9."""
         goal = np.asarray(goal, dtype=bool)
         if goal.shape != (self.n_states,):
-            raise SoptaError(f"OptionModel.reach_values: goal must be a mask of {self.n_states} states")
+            raise SoptaError(
+                f"OptionModel.reach_values: goal must be a mask of {self.n_states} states"
+            )
         n = np.maximum(self.tries, 1)
         p = self.discount_sum / n[:, :, None]
         h = np.zeros((self.n_states, self.n_options))

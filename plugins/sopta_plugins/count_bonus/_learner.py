@@ -138,7 +138,10 @@ class CountBonus(Learner):
         with tempfile.TemporaryDirectory() as scratch:
             inner_path = Path(scratch) / "inner.npz"
             save_state(
-                inner_path, kind="learner", name=self.inner_name, arrays=inner_arrays,
+                inner_path,
+                kind="learner",
+                name=self.inner_name,
+                arrays=inner_arrays,
                 meta=inner_meta,
             )
             self.inner.load(inner_path)

@@ -247,7 +247,9 @@ class Frontier(Learner):
         try:
             rng.bit_generator.state = meta["rng_state"]
         except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            raise SoptaError(f"{path}: field 'rng_state' is not a generator state ({exc})") from None
+            raise SoptaError(
+                f"{path}: field 'rng_state' is not a generator state ({exc})"
+            ) from None
         self.q = q.astype(np.float64, copy=True)
         self._reach = reach.astype(np.float64, copy=True) if reach.size else None
         self._rng = rng

@@ -181,7 +181,9 @@ class OptionSweep(Learner):
         try:
             rng.bit_generator.state = meta["rng_state"]
         except (KeyError, TypeError, ValueError, OverflowError) as exc:
-            raise SoptaError(f"{path}: field 'rng_state' is not a generator state ({exc})") from None
+            raise SoptaError(
+                f"{path}: field 'rng_state' is not a generator state ({exc})"
+            ) from None
         self.q = arrays["q"].astype(np.float64, copy=True)
         self.q_explore = arrays["q_explore"].astype(np.float64, copy=True)
         self._rng = rng
