@@ -9,8 +9,7 @@ name: exploration
 runs: 6
 conditions:
   primitive: null
-  # configs/sopta.yaml's options condition: epsilon-greedy SARSA(lambda)
-  sarsa: {}
+  # `options`, inherited: configs/sopta.yaml's options condition, epsilon-greedy SARSA(lambda)
   # MBIE-EB: beta / sqrt(n(s, o)) on the reward SARSA(lambda) learns from, the same SARSA
   count_bonus:
     agent.learner:
