@@ -48,6 +48,7 @@ from ._runtime.interfaces import (
     Step,
     World,
 )
+from ._runtime.odometry import DeadReckoning, integrate_motions
 from ._runtime.option_model import OptionModel
 from ._runtime.options import (
     ControlLaw,
@@ -75,6 +76,7 @@ __all__ = [
     "ConfigModel",
     "ControlLaw",
     "ControlLawOption",
+    "DeadReckoning",
     "EpisodeRecord",
     "ExplorationReport",
     "Explorer",
@@ -111,6 +113,7 @@ __all__ = [
     "checked_samples",
     "get_registry",
     "hookimpl",
+    "integrate_motions",
     "load_state",
     "parse_yaml_text",
     "run_episode",
