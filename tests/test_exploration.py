@@ -80,7 +80,7 @@ def test_reach_values_are_the_discounted_probability_of_getting_there() -> None:
 
 
 def test_the_models_sweep_backs_a_found_reward_up_a_five_state_chain_in_one_episode() -> None:
-    sweep = OptionSweep(5, 1, gamma=0.9, epsilon=0.0, episode_sweeps=0, budget=50)
+    sweep = OptionSweep(5, 1, gamma=0.9, epsilon=0.0, episode_sweeps=0, budget=10)
     _walk_chain(sweep, 5, reward=100.0, duration=2)
     # prioritized sweeping alone (no full sweeps): the reward reached the first state at once
     np.testing.assert_allclose(sweep.q[:, 0], 100 * 0.81 ** np.arange(4, -1, -1.0))
@@ -232,3 +232,29 @@ def test_each_explorer_learns_the_tmaze_in_a_small_experiment(name: str, tmp_pat
         # the model's end-of-episode executions are the episodes themselves
         next_counts = arrays["model_next_count"]
         assert int(tries.sum() - next_counts.sum()) == len(rows)
+
+
+def test_the_compiled_sweep_agrees_with_the_numpy_reference() -> None:
+    rng = np.random.default_rng(5)
+    for trial in range(20):
+        n_states, n_options = int(rng.integers(2, 9)), int(rng.integers(1, 4))
+        models = [
+            OptionModel(n_states, n_options, gamma=0.95, accelerate=fast) for fast in (True, False)
+        ]
+        for _ in range(int(rng.integers(5, 60))):
+            s, o = int(rng.integers(n_states)), int(rng.integers(n_options))
+            ends = rng.random() < 0.15
+            row = (s, o, float(rng.normal(0, 10)), int(rng.integers(1, 5)))
+            nxt = None if ends else int(rng.integers(n_states))
+            for model in models:
+                model.record(*row, nxt)
+        start = rng.normal(0, 5, (n_states, n_options))
+        bonus = rng.random((n_states, n_options)) if trial % 2 else None
+        s, o = int(rng.integers(n_states)), int(rng.integers(n_options))
+        tables = [start.copy(), start.copy()]
+        done = [
+            model.sweep(table, s, o, bonus=bonus, budget=30, threshold=1e-6)
+            for model, table in zip(models, tables, strict=True)
+        ]
+        assert done[0] == done[1]
+        np.testing.assert_allclose(tables[0], tables[1], rtol=1e-12, atol=1e-12)

@@ -27,6 +27,7 @@ other.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .._base.errors import SoptaError
 from .interfaces import FloatArray, IntArray
@@ -46,7 +47,9 @@ class OptionModel:
         gamma: discount per primitive step (``gamma^k`` discounts an option of ``k`` steps).
     """
 
-    def __init__(self, n_states: int, n_options: int, gamma: float) -> None:
+    def __init__(
+        self, n_states: int, n_options: int, gamma: float, *, accelerate: bool = True
+    ) -> None:
         if n_states < 1 or n_options < 1:
             raise SoptaError(
                 f"OptionModel needs at least one state and one option, got {n_states} and "
@@ -59,6 +62,9 @@ class OptionModel:
         self.n_states = int(n_states)
         self.n_options = int(n_options)
         self.gamma = float(gamma)
+        #: prioritized sweeping by the compiled kernel (True) or the numpy reference (False);
+        #: both give the same values (to rounding: tests/test_exploration.py)
+        self.accelerate = bool(accelerate)
         #: executions of each pair, episode ends included
         self.tries: IntArray = np.zeros((self.n_states, self.n_options), dtype=np.int64)
         #: sum of the discounted returns R of each pair's executions
@@ -155,8 +161,25 @@ class OptionModel:
 
         The priorities are one array over all pairs (a few hundred for the tables a
         distinctive-state model makes), so taking the largest is one vector argmax instead of
-        a heap; each backup recomputes the predecessors' targets as one vector operation."""
+        a heap. The compiled kernel (``accelerate``) visits only the predecessors' rows; the
+        numpy reference recomputes every target per backup, as one vector operation."""
         self._check_table(q)
+        if self.accelerate:
+            has_bonus = bonus is not None
+            return int(
+                _sweep_kernel(
+                    q,
+                    self.tries,
+                    self.return_sum,
+                    self.discount_sum,
+                    bonus if bonus is not None else _NO_BONUS,
+                    has_bonus,
+                    int(state),
+                    int(option),
+                    int(budget),
+                    float(threshold),
+                )
+            )
         priority = np.zeros(q.shape)
         target = self.targets(q, bonus)
         priority[state, option] = abs(target[state, option] - q[state, option])
@@ -191,11 +214,13 @@ class OptionModel:
         target = (self.return_sum[s, o] + self.discount_sum[s, o] @ value) / n[s, o]
         return float(target + (bonus[s, o] if bonus is not None else 0.0))
 
-    def reach_values(self, goal: IntArray | np.ndarray, *, max_sweeps: int = 10_000) -> FloatArray:
+    def reach_values(
+        self, goal: IntArray | np.ndarray, *, tolerance: float = 1e-6, max_sweeps: int = 1000
+    ) -> FloatArray:
         """``h(s, o)``: the discounted probability, in the model, of reaching a state of
         ``goal`` (a boolean mask over states) by taking ``o`` in ``s`` and then the best
         options: ``h = sum_s' G/n (1 if goal[s'] else max_o' h(s', o'))``. Untried pairs are 0
-        (no known way on); value iteration from 0, exact to 1e-9."""
+        (no known way on); value iteration from 0 until no value moves by ``tolerance``."""
         goal = np.asarray(goal, dtype=bool)
         if goal.shape != (self.n_states,):
             raise SoptaError(
@@ -207,7 +232,7 @@ class OptionModel:
         for _ in range(max_sweeps):
             value = np.where(goal, 1.0, h.max(axis=1))
             new = p @ value
-            if float(np.max(np.abs(new - h))) <= 1e-9:
+            if float(np.max(np.abs(new - h))) <= tolerance:
                 return new
             h = new
         return h
@@ -252,3 +277,56 @@ class OptionModel:
                 f"OptionModel: a value table must have shape ({self.n_states}, "
                 f"{self.n_options}), got {q.shape}"
             )
+
+
+_NO_BONUS = np.zeros((1, 1))
+
+
+@njit(cache=True)
+def _target(q, tries, return_sum, discount_sum, bonus, has_bonus, value, s, o):  # type: ignore[no-untyped-def]
+    """The SMDP backup of one pair under ``value`` (an untried pair keeps its value)."""
+    if tries[s, o] == 0:
+        return q[s, o]
+    total = return_sum[s, o]
+    for s2 in range(value.shape[0]):
+        total += discount_sum[s, o, s2] * value[s2]
+    total /= tries[s, o]
+    if has_bonus:
+        total += bonus[s, o]
+    return total
+
+
+@njit(cache=True)
+def _sweep_kernel(q, tries, return_sum, discount_sum, bonus, has_bonus, s0, o0, budget, threshold):  # type: ignore[no-untyped-def]
+    """``OptionModel.sweep``, compiled: the same priorities, order and backups."""
+    n_states, n_options = q.shape
+    value = np.empty(n_states)
+    for s in range(n_states):
+        value[s] = q[s].max()
+    priority = np.zeros((n_states, n_options))
+    priority[s0, o0] = abs(
+        _target(q, tries, return_sum, discount_sum, bonus, has_bonus, value, s0, o0) - q[s0, o0]
+    )
+    backups = 0
+    while backups < budget:
+        best, bs, bo = -1.0, 0, 0
+        for s in range(n_states):
+            for o in range(n_options):
+                if priority[s, o] > best:
+                    best, bs, bo = priority[s, o], s, o
+        if best <= threshold:
+            break
+        priority[bs, bo] = 0.0
+        q[bs, bo] = _target(q, tries, return_sum, discount_sum, bonus, has_bonus, value, bs, bo)
+        value[bs] = q[bs].max()
+        backups += 1
+        for sp in range(n_states):
+            for op in range(n_options):
+                if discount_sum[sp, op, bs] > 0.0:
+                    change = abs(
+                        _target(q, tries, return_sum, discount_sum, bonus, has_bonus, value, sp, op)
+                        - q[sp, op]
+                    )
+                    if change > priority[sp, op]:
+                        priority[sp, op] = change
+    return backups

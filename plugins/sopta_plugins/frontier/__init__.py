@@ -39,7 +39,7 @@ class FrontierConfig(ComponentConfig):
         50, ge=0, description="decisions spent going to the target before exploring anyway"
     )
     budget: int = Field(
-        50, ge=0, description="prioritized-sweeping backups of the task values per decision"
+        10, ge=0, description="prioritized-sweeping backups of the task values per decision"
     )
     threshold: float = Field(
         1e-4, ge=0.0, description="a pair is backed up only while its priority exceeds this"
@@ -48,6 +48,9 @@ class FrontierConfig(ComponentConfig):
         100, ge=0, description="full sweeps of the task values at the end of every episode"
     )
     initial_q: float = Field(0.0, description="the task value of a pair never tried")
+    accelerate: bool = Field(
+        True, description="prioritized sweeping by the numba kernel (true) or the numpy reference"
+    )
 
 
 def build_frontier(config: FrontierConfig, ctx: BuildContext) -> Frontier:
@@ -70,6 +73,7 @@ def build_frontier(config: FrontierConfig, ctx: BuildContext) -> Frontier:
         threshold=config.threshold,
         episode_sweeps=config.episode_sweeps,
         initial_q=config.initial_q,
+        accelerate=config.accelerate,
         config=config.model_dump(mode="json"),
     )
 

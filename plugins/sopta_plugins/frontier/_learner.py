@@ -59,13 +59,14 @@ class Frontier(Learner):
         explore_min: float = 0.0,
         epsilon: float = 0.05,
         return_decisions: int = 50,
-        budget: int = 50,
+        budget: int = 10,
         threshold: float = 1e-4,
         episode_sweeps: int = 100,
         initial_q: float = 0.0,
+        accelerate: bool = True,
         config: dict[str, Any] | None = None,
     ) -> None:
-        self.model = OptionModel(n_states, n_actions, gamma)
+        self.model = OptionModel(n_states, n_actions, gamma, accelerate=accelerate)
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.gamma = float(gamma)
         self.explore0, self.explore_decay, self.explore_min = explore, explore_decay, explore_min

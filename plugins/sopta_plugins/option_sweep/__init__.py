@@ -44,8 +44,11 @@ class OptionSweepConfig(ComponentConfig):
         "explores by",
     )
     initial_q: float = Field(0.0, description="the task value of a pair never tried")
+    accelerate: bool = Field(
+        True, description="prioritized sweeping by the numba kernel (true) or the numpy reference"
+    )
     budget: int = Field(
-        50, ge=0, description="prioritized-sweeping backups after every decision, per table"
+        10, ge=0, description="prioritized-sweeping backups after every decision, per table"
     )
     threshold: float = Field(
         1e-4, ge=0.0, description="a pair is backed up only while its priority exceeds this"
@@ -81,6 +84,7 @@ def build_option_sweep(config: OptionSweepConfig, ctx: BuildContext) -> OptionSw
         budget=config.budget,
         threshold=config.threshold,
         episode_sweeps=config.episode_sweeps,
+        accelerate=config.accelerate,
         config=config.model_dump(mode="json"),
     )
 

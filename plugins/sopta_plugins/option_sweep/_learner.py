@@ -57,12 +57,13 @@ class OptionSweep(Learner):
         beta: float = 0.0,
         untried_value: float = 0.0,
         initial_q: float = 0.0,
-        budget: int = 50,
+        budget: int = 10,
         threshold: float = 1e-4,
         episode_sweeps: int = 100,
+        accelerate: bool = True,
         config: dict[str, Any] | None = None,
     ) -> None:
-        self.model = OptionModel(n_states, n_actions, gamma)
+        self.model = OptionModel(n_states, n_actions, gamma, accelerate=accelerate)
         self.n_states, self.n_actions = int(n_states), int(n_actions)
         self.gamma = float(gamma)
         self.epsilon0, self.epsilon_decay, self.epsilon_min = epsilon, epsilon_decay, epsilon_min
