@@ -309,6 +309,7 @@ PUBLIC = [
     "Learner",
     "Option",
     "OptionContext",
+    "OptionModel",
     "OptionTransitions",
     "Outcomes",
     "PlaceModel",

@@ -51,6 +51,7 @@ from ._runtime.interfaces import (
     World,
 )
 from ._runtime.odometry import DeadReckoning, integrate_motions
+from ._runtime.option_model import OptionModel
 from ._runtime.options import (
     ControlLaw,
     ControlLawOption,
@@ -89,6 +90,7 @@ __all__ = [
     "Learner",
     "Option",
     "OptionContext",
+    "OptionModel",
     "OptionTransitions",
     "Outcomes",
     "PlaceModel",
