@@ -23,7 +23,14 @@ from sopta.envs import OptionsEnv, WorldEnv, WorldVectorEnv  # noqa: E402
 ROOT = Path(__file__).resolve().parents[1]
 SOPTA_YAML = ROOT / "configs" / "sopta.yaml"
 #: a short exploration, so that building the features takes about a second
-SHORT = ("agent.explorer.steps=3000", "agent.explorer.min_coverage=0.0")
+#: and sopta.yaml's agent over the winner (these tests are of the winner's env; the place
+#: model's is test_options_env_honours_the_conditions_place_model)
+SHORT = (
+    "agent.explorer.steps=3000",
+    "agent.explorer.min_coverage=0.0",
+    "agent.places=null",
+    "agent.places_refit_every=null",
+)
 
 
 def _corridor_env(**kwargs):  # type: ignore[no-untyped-def]

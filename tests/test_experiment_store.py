@@ -57,7 +57,13 @@ def test_run_writes_the_whole_store(tmp_path: Path) -> None:
         # evaluation.greedy_episodes (default 1): the share of them per run, over runs
         "episodes_per_run": 1,
         "starts": "start",
-        "goal_share": {"mean": 1.0, "se": 0.0, "ci95": [1.0, 1.0]},
+        "goal_share": {
+            "mean": 1.0,
+            "se": 0.0,
+            "ci95": [1.0, 1.0],
+            "interval_over": "runs",  # no feature_sets: every run is independent
+            "independent_units": 3,
+        },
         "goal_shares": [1.0, 1.0, 1.0],
     }
     on_disk = json.loads((out / "summary.json").read_text())

@@ -974,7 +974,7 @@ def test_a_damaged_experiment_json_never_lets_another_config_take_the_feature_se
     # the same damage where every result is this experiment's: the resume repairs it
     out = project.copy_results("empty-experiment-json")
     (out / "experiment.json").write_text("{}")
-    for verb in (["inspect"], ["plot"], ["map"], ["plan", "--goal", "9,5"]):
+    for verb in (["inspect"], ["plot"], ["map"], ["plan", "--goal", "9,5", "--goal-by", "pose"]):
         read = run_cli(verb[0], str(out), *verb[1:], cwd=project.root)
         assert read.returncode == 2, (verb, read.stderr)
         assert f"{out / 'experiment.json'}: damaged: no 'experiment'" in read.stderr, read.stderr
@@ -1035,19 +1035,19 @@ def test_plan_plot_and_map_use_the_recorded_map_and_refuse_an_edited_one(
     project: Project, tmp_path: Path
 ) -> None:
     out = _moved_project(project, tmp_path)
-    here = run_cli("plan", str(out), "--goal", "9,5", "--json", cwd=tmp_path)
+    here = run_cli("plan", str(out), "--goal", "9,5", "--goal-by", "pose", "--json", cwd=tmp_path)
     assert here.returncode == 0, here.stderr
     # from another directory, whose t.yaml is another map: the recorded one is used
     elsewhere = tmp_path / "elsewhere"
     elsewhere.mkdir()
     text = (tmp_path / "t.yaml").read_text()
     (elsewhere / "t.yaml").write_text(text.replace("[6, 0]", "[6, 1]").replace("[4, 0]", "[4, 1]"))
-    there = run_cli("plan", str(out), "--goal", "9,5", "--json", cwd=elsewhere)
+    there = run_cli("plan", str(out), "--goal", "9,5", "--goal-by", "pose", "--json", cwd=elsewhere)
     assert there.returncode == 0, there.stderr
     assert json.loads(there.stdout) == json.loads(here.stdout)
     # the map edited since the experiment ran: every command that rebuilds the world refuses
     (tmp_path / "t.yaml").write_text(text.replace("goal: {x: 5.0, y: 0.5}", "goal: {x: 5.0, y: 1}"))
-    for verb in (["plot"], ["map"], ["plan", "--goal", "9,5"]):
+    for verb in (["plot"], ["map"], ["plan", "--goal", "9,5", "--goal-by", "pose"]):
         result = run_cli(verb[0], str(out), *verb[1:], cwd=tmp_path)
         assert result.returncode == 2, (verb, result.stderr)
         assert f"{tmp_path / 't.yaml'}: input file t.yaml (named in agent.world) changed" in (
@@ -1060,7 +1060,7 @@ def test_plan_refuses_a_feature_file_that_does_not_verify(project: Project) -> N
     out = project.copy_results("plan-features")
     feature = _feature(out, "set-1.npz")
     feature.write_bytes(_feature(out, "set-0.npz").read_bytes())  # a valid file, not set 1
-    result = run_cli("plan", str(out), "--goal", "9,5", cwd=project.root)
+    result = run_cli("plan", str(out), "--goal", "9,5", "--goal-by", "pose", cwd=project.root)
     assert result.returncode == 2, result.stderr
     assert "feature set 1 of run 1 of 'options' does not verify" in result.stderr
     assert "set-1.npz does not match the sha256" in result.stderr

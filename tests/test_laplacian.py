@@ -132,7 +132,10 @@ def test_the_random_walk_tells_the_learner_of_each_restart() -> None:
 )
 def test_conforms(quantizer: dict[str, object]) -> None:
     results = check_feature_learner("laplacian", {**SMALL, "quantizer": quantizer})
-    assert all(r.status == "passed" for r in results)
+    # every check passes but the compiled form's, which it does not have (the Python loop)
+    skipped = {r.check for r in results if r.status == "skipped"}
+    assert skipped == {"check_feature_learner_compiled_form_agrees"}
+    assert all(r.status == "passed" for r in results if r.check not in skipped)
 
 
 def test_save_and_load_continue_exactly_without_pickle(tmp_path: Path) -> None:

@@ -164,13 +164,13 @@ def test_sopta_map_without_out_writes_where_the_docs_say(results, capsys) -> Non
 
 
 def test_sopta_plan_names_a_goal_outside_the_free_space_once(results, capsys) -> None:  # type: ignore[no-untyped-def]
-    assert main(["plan", str(results[0]), "--goal", "50,50"]) == 2
+    assert main(["plan", str(results[0]), "--goal", "50,50", "--goal-by", "pose"]) == 2
     err = capsys.readouterr().err
     assert "the goal (50, 50) is outside" in err and "(50, 50) (50, 50)" not in err
 
 
 def test_sopta_plan_says_what_its_destinations_are(results, capsys) -> None:  # type: ignore[no-untyped-def]
-    assert main(["plan", str(results[0]), "--goal", "5,5", "--json"]) == 0
+    assert main(["plan", str(results[0]), "--goal", "5,5", "--goal-by", "pose", "--json"]) == 0
     for run in json.loads(capsys.readouterr().out)["conditions"]["options"]["runs"]:
         kinds = {"at the goal", "the nearest state", "none: recorded paths pass the goal"}
         assert run["destinations_are"] in kinds

@@ -47,6 +47,13 @@ def doc_blocks() -> tuple[dict[str, str], list[str]]:
     return files, snippets
 
 
+def snippet(containing: str) -> str:
+    """The one python snippet of the guide that contains ``containing``."""
+    found = [body for body in doc_blocks()[1] if containing in body]
+    assert len(found) == 1, f"{len(found)} snippets of docs/plugins.md contain {containing!r}"
+    return found[0]
+
+
 SITE: dict[str, str] = {}
 
 
@@ -98,7 +105,9 @@ def test_the_guide_contains_a_complete_plugin_of_every_kind() -> None:
     modules.add("causal_map")
     assert {f"sopta_gridroom/{m}.py" for m in modules} <= set(files)
     assert {"pyproject.toml", "gridroom.yaml"} <= set(files)
-    assert len(snippets) == 4, "the testing, Gymnasium or initiation-rule examples are missing"
+    assert len(snippets) == 5, (
+        "the testing, Gymnasium, initiation-rule or tracker examples are missing"
+    )
     text = DOC.read_text(encoding="utf-8")
     headings = ("A world", "An explorer", "A feature learner", "A control law", "A learner")
     for heading in (*headings, "A runner", "A causal map"):
@@ -124,8 +133,7 @@ def test_the_components_appear_in_sopta_plugins(installed_plugin: Path) -> None:
 
 
 def test_every_component_passes_the_conformance_kit(installed_plugin: Path) -> None:
-    _, snippets = doc_blocks()
-    result = _python(snippets[0])
+    result = _python(snippet("check_world("))
     assert result.returncode == 0, result.stderr
 
 
@@ -156,31 +164,31 @@ def test_the_guides_pytest_file_gives_one_passing_test_per_check(installed_plugi
         "check_world_draw: World.draw(ax) is not implemented",
         "check_world_inverse_action_undoes: World.inverse_action gives None",
         "check_world_goal: the world names no goal region",
+        # and none of its components has a compiled episode form (sopta.compiled)
+        "check_world_compiled_form_agrees: GridRoom has no compiled form",
+        "check_feature_learner_compiled_form_agrees: OnlineKMeans has no compiled form",
+        "check_control_law_compiled_form_agrees: FixedSteps has no compiled form",
+        "check_learner_compiled_form_agrees: SMDPQLearning has no compiled form",
     )
     assert counts == {"passed": checks - len(skipped), "skipped": len(skipped)}, result.stdout
     for why in skipped:
-        assert f"grid_room-{why}" in result.stdout, why
+        assert f"-{why}" in result.stdout, why
 
 
 def test_the_episode_loop_example_runs(installed_plugin: Path) -> None:
-    _, snippets = doc_blocks()
-    result = _python(snippets[1])
+    result = _python(snippet("greedy = sopta.run_episode(agent, rng, learn=False)"))
     assert result.returncode == 0, result.stderr
 
 
 def test_the_world_is_a_gymnasium_env_that_passes_check_env(installed_plugin: Path) -> None:
     pytest.importorskip("gymnasium")
-    _, snippets = doc_blocks()
-    assert "check_env" in snippets[2]
-    result = _python(snippets[2])
+    result = _python(snippet("check_env("))
     assert result.returncode == 0, result.stderr
 
 
 def test_an_initiation_rule_of_ones_own_shapes_the_choice(installed_plugin: Path) -> None:
     # the guide's rule: the option that just ran is not offered next (the snippet asserts it)
-    _, snippets = doc_blocks()
-    assert "class NoRepeat(sopta.InitiationRule)" in snippets[3]
-    result = _python(snippets[3])
+    result = _python(snippet("class NoRepeat(sopta.InitiationRule)"))
     assert result.returncode == 0, result.stderr
 
 
@@ -238,3 +246,13 @@ def test_the_guides_q_learning_bootstraps_over_the_offered_options_only() -> Non
     assert learner.q[0, learner.q[0].argmax()] == 1.0 + 5.0
     learner.end_episode(1.0, 1, sopta.State(1, np.zeros(0), offered), terminated=False)
     assert learner.q[1].tolist() == [100.0, 6.0]
+
+
+def test_the_guides_tracker_example_defines_a_tracker_and_its_hook(installed_plugin: Path) -> None:
+    code = snippet("class PrintTracker(Tracker)") + (
+        "\nfrom sopta.tracking import Tracker\n"
+        "[spec] = sopta_trackers()\n"
+        "assert isinstance(spec.factory(PrintConfig(), sopta.BuildContext()), Tracker)\n"
+    )
+    result = _python(code)
+    assert result.returncode == 0, result.stderr
