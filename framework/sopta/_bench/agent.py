@@ -65,10 +65,15 @@ def _world_rate(world: Any, steps: int, rng: np.random.Generator) -> float:
 
 def _conditions(explore_steps: int) -> dict[str, dict[str, Any]]:
     """Each condition's agent config (as data): configs/paper.yaml's and configs/sopta.yaml's,
-    with a shorter walk in quick mode, and the paper's primitive one without the causal map."""
+    with a shorter walk in quick mode, and the paper's primitive one without the causal map.
+    sopta.yaml's options agent is taken over the winner (``agent.places: null``): its place
+    model is fitted by a run's task job, which a loop benchmark does not have, and runs in
+    Python on either path."""
     found: dict[str, dict[str, Any]] = {}
+    over_the_winner = {"sopta.yaml": ["agent.places=null", "agent.places_refit_every=null"]}
     for config in ("paper.yaml", "sopta.yaml"):
-        experiment = load_experiment(_CONFIGS / config, [f"agent.explorer.steps={explore_steps}"])
+        overrides = [f"agent.explorer.steps={explore_steps}", *over_the_winner.get(config, [])]
+        experiment = load_experiment(_CONFIGS / config, overrides)
         for name, agent in experiment.conditions.items():
             found[f"{config[:-5]} {name}"] = agent.model_dump(mode="json")
     found["paper primitive without causal map"] = {
