@@ -75,8 +75,8 @@ def begin(ls, s, offered):  # type: ignore[no-untyped-def]  # pragma: no cover -
 
 
 @njit(cache=True)
-def step(ls, reward, duration, s_next, offered):  # type: ignore[no-untyped-def]  # pragma: no cover
-    """``step``: one SMDP decision (choose a', update with the TD error)."""
+def _bootstrapped(ls, reward, duration, s_next, offered):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """The SARSA(lambda) update bootstrapped on ``s_next`` with a chosen a': returns a'."""
     q_flat, trace_index, trace_value, slot, n_active, pf, pi, uniforms, upos, rng, sa = ls
     discount = _discount(pf[_GAMMA], duration)
     u, position = _position(uniforms, upos, rng)
@@ -101,6 +101,14 @@ def step(ls, reward, duration, s_next, offered):  # type: ignore[no-untyped-def]
         position,
         offered,
     )
+    return action
+
+
+@njit(cache=True)
+def step(ls, reward, duration, s_next, offered):  # type: ignore[no-untyped-def]  # pragma: no cover
+    """``step``: one SMDP decision (choose a', update with the TD error)."""
+    action = _bootstrapped(ls, reward, duration, s_next, offered)
+    sa = ls[10]
     sa[0] = s_next
     sa[1] = action
     return action
@@ -109,33 +117,12 @@ def step(ls, reward, duration, s_next, offered):  # type: ignore[no-untyped-def]
 @njit(cache=True)
 def end(ls, reward, duration, s_next, offered, terminated):  # type: ignore[no-untyped-def]  # pragma: no cover
     """``end_episode``: the last update (terminal, or bootstrapped on a cut), clear traces."""
-    q_flat, trace_index, trace_value, slot, n_active, pf, pi, uniforms, upos, rng, sa = ls
+    q_flat, trace_index, trace_value, slot, n_active, pf, pi, _, _, _, sa = ls
     n = pi[_N_ACTIONS]
-    discount = _discount(pf[_GAMMA], duration)
     if not terminated and pi[_BOOTSTRAP] != 0:
-        u, position = _position(uniforms, upos, rng)
-        _, n_active[0] = _decide(
-            q_flat,
-            n,
-            trace_index,
-            trace_value,
-            slot,
-            n_active[0],
-            sa[0],
-            sa[1],
-            reward,
-            discount,
-            s_next,
-            pf[_ALPHA],
-            discount * pf[_LAMBDA],
-            pf[_CUTOFF],
-            pi[_ACCUMULATE] != 0,
-            pf[_EPSILON],
-            u,
-            position,
-            offered,
-        )
+        _bootstrapped(ls, reward, duration, s_next, offered)
     else:
+        discount = _discount(pf[_GAMMA], duration)
         delta = reward - q_flat[sa[0] * n + sa[1]]
         n_active[0] = _update(
             q_flat,
